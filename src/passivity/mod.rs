@@ -1,0 +1,1 @@
+//! Passivity toolkit (paper section 3 and 4): energy accounting, indices, Miller's alpha.
