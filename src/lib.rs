@@ -4,5 +4,12 @@
 //! type, the sampled loop wires them, and the design procedure (Fig. 9) is a pipeline of
 //! commands. See `docs/architecture.md` for the layers and `docs/model.md` for the equations.
 
+pub mod environment;
+pub mod experiment;
+pub mod integrate;
 pub mod passivity;
+pub mod physics;
+pub mod report;
+pub mod scenario;
+pub mod sim;
 pub mod surrogate;

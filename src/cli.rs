@@ -1,0 +1,144 @@
+//! Command-line interface: `run`, `force-curve`.
+//!
+//! Exit status: 0 on success, 2 for bad input (arguments, scenario, overrides), 1 when a run
+//! fails (divergence, output error). Every error is one line on standard error.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use nanotele::scenario::Scenario;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "nanotele",
+    version,
+    about = "AFM-based nano-telemanipulation: simulate the haptic loop, analyse and stabilise it",
+    long_about = None
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args)]
+struct ScenarioArgs {
+    /// Scenario file (TOML, one section per block); defaults to the paper's parameters.
+    scenario: Option<PathBuf>,
+    /// Override one parameter, e.g. --set tip_sample.youngs_modulus_pa=1e9 (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    set: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Perform the indentation task through the sampled haptic loop.
+    #[command(
+        after_help = "Example:\n  nanotele run scenarios/paper-10gpa.toml --set task.target_depth_m=2e-9 --out out/run\n\nWrites DIR/timeseries.csv (one row per sample) and DIR/summary.json."
+    )]
+    Run {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+    },
+    /// Quasi-static force-distance curve of the tip (Fig. 3), approach and retract.
+    #[command(
+        after_help = "Example:\n  nanotele force-curve --set tip_sample.youngs_modulus_pa=1e9 --out out/force-curve\n\nWrites DIR/force_curve.csv and DIR/force_curve.json."
+    )]
+    ForceCurve {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/force-curve")]
+        out: PathBuf,
+        /// Stage positions per branch.
+        #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(10..=1_000_000))]
+        points: u32,
+    },
+}
+
+/// An error with its exit status.
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+fn bad_input(e: impl Into<anyhow::Error>) -> Failure {
+    Failure {
+        code: 2,
+        error: e.into(),
+    }
+}
+
+fn failed(e: impl Into<anyhow::Error>) -> Failure {
+    Failure {
+        code: 1,
+        error: e.into(),
+    }
+}
+
+fn load(args: &ScenarioArgs) -> Result<Scenario, Failure> {
+    Scenario::load(args.scenario.as_deref(), &args.set).map_err(bad_input)
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            let msg = format!("{:#}", f.error).replace('\n', " ");
+            eprintln!("error: {msg}");
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<(), Failure> {
+    match cli.command {
+        Command::Run { scenario, out } => {
+            let s = load(&scenario)?;
+            let run = nanotele::sim::run_indentation(&s);
+            nanotele::report::write_run(&out, &run, &s)
+                .context("writing outputs")
+                .map_err(failed)?;
+            let sm = &run.summary;
+            println!(
+                "{} samples, max penetration {:.3} nm, tip force {:.2} .. {:.2} nN, max device force {:.3} N, energy into device {:.3e} J -> {}",
+                sm.samples,
+                sm.max_penetration_m * 1e9,
+                sm.min_tip_force_n * 1e9,
+                sm.max_tip_force_n * 1e9,
+                sm.max_device_force_n,
+                sm.device_energy_in_j,
+                out.display()
+            );
+            if let Some(f) = &sm.failure {
+                return Err(failed(anyhow::anyhow!(
+                    "{f} (outputs up to there written, marked incomplete)"
+                )));
+            }
+            Ok(())
+        }
+        Command::ForceCurve {
+            scenario,
+            out,
+            points,
+        } => {
+            let s = load(&scenario)?;
+            let curve = nanotele::experiment::force_curve::force_curve(&s, points as usize);
+            nanotele::experiment::force_curve::write(&out, &curve, &s)
+                .context("writing outputs")
+                .map_err(failed)?;
+            println!(
+                "jump to contact at h = {:.4} nm, pull-off at h = {:.4} nm with F_e = {:.2} nN -> {}",
+                curve.jump_to_contact_separation_m * 1e9,
+                curve.pull_off_separation_m * 1e9,
+                curve.pull_off_force_n * 1e9,
+                out.display()
+            );
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,155 @@
+//! Integration of the continuous-time blocks between samples: the one place where it lives.
+//!
+//! The continuous side is linear except for the tip-sample force. Its linear part
+//! `z' = A z + B u` is propagated exactly over a step `h` with an input that is affine in time
+//! (first-order hold), using the matrix exponential of an augmented matrix (Van Loan 1978):
+//!
+//! ```text
+//! exp([[A, B, 0], [0, 0, I/h], [0, 0, 0]] h) = [[Phi, Gamma0, Gamma1], ...]
+//! z(h) = Phi z(0) + Gamma0 u(0) + Gamma1 (u(h) - u(0))
+//! ```
+//!
+//! The tip force enters as one of the inputs; the exponential time-differencing scheme ETD2
+//! (Cox & Matthews 2002, predictor-corrector form) treats it as affine over each sub-step:
+//! predictor with the force at the start, corrector with the change of force to the predicted
+//! end. The scheme is exact for the linear part (the 150 kHz cantilever and 5.5 kHz stage ring
+//! without numerical damping) and second order in the force. The convergence study that fixed
+//! the default sub-step is in `docs/model.md`. A classical RK4 is provided as a reference for
+//! tests.
+
+use nalgebra::{DMatrix, SMatrix, SVector};
+
+/// Exact discretisation of `z' = A z + B u` over a step `h`, for inputs affine in time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Discretisation<const N: usize, const M: usize> {
+    /// Step [s].
+    pub h: f64,
+    /// State transition exp(A h).
+    pub phi: SMatrix<f64, N, N>,
+    /// Response to a constant input: integral_0^h exp(A (h - s)) B ds.
+    pub gamma0: SMatrix<f64, N, M>,
+    /// Response to a unit input ramp over the step: integral_0^h exp(A (h - s)) B s/h ds.
+    pub gamma1: SMatrix<f64, N, M>,
+}
+
+impl<const N: usize, const M: usize> Discretisation<N, M> {
+    /// Discretise over step `h` [s].
+    pub fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, M>, h: f64) -> Self {
+        let n = N + 2 * M;
+        let mut big = DMatrix::<f64>::zeros(n, n);
+        for i in 0..N {
+            for j in 0..N {
+                big[(i, j)] = a[(i, j)] * h;
+            }
+            for j in 0..M {
+                big[(i, N + j)] = b[(i, j)] * h;
+            }
+        }
+        for j in 0..M {
+            big[(N + j, N + M + j)] = 1.0; // (I/h) * h
+        }
+        let e = big.exp();
+        let mut phi = SMatrix::<f64, N, N>::zeros();
+        let mut gamma0 = SMatrix::<f64, N, M>::zeros();
+        let mut gamma1 = SMatrix::<f64, N, M>::zeros();
+        for i in 0..N {
+            for j in 0..N {
+                phi[(i, j)] = e[(i, j)];
+            }
+            for j in 0..M {
+                gamma0[(i, j)] = e[(i, N + j)];
+                gamma1[(i, j)] = e[(i, N + M + j)];
+            }
+        }
+        Self {
+            h,
+            phi,
+            gamma0,
+            gamma1,
+        }
+    }
+
+    /// Propagate one step with input `u0` at the start and `u1` at the end (affine between).
+    #[inline]
+    pub fn step(
+        &self,
+        z: &SVector<f64, N>,
+        u0: &SVector<f64, M>,
+        u1: &SVector<f64, M>,
+    ) -> SVector<f64, N> {
+        self.phi * z + self.gamma0 * u0 + self.gamma1 * (u1 - u0)
+    }
+}
+
+/// One classical fourth-order Runge-Kutta step of `z' = f(t, z)`.
+pub fn rk4_step<const N: usize>(
+    f: &impl Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    t: f64,
+    z: &SVector<f64, N>,
+    h: f64,
+) -> SVector<f64, N> {
+    let k1 = f(t, z);
+    let k2 = f(t + 0.5 * h, &(z + k1 * (0.5 * h)));
+    let k3 = f(t + 0.5 * h, &(z + k2 * (0.5 * h)));
+    let k4 = f(t + h, &(z + k3 * h));
+    z + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix2, Vector1, Vector2};
+
+    /// Damped oscillator x'' = -w^2 x - 2 zeta w x' + u: closed-form free response.
+    #[test]
+    fn discretisation_matches_closed_form_oscillator() {
+        let (w, zeta) = (2.0 * std::f64::consts::PI * 150e3, 1.0 / (2.0 * 673.0));
+        let a = Matrix2::new(0.0, 1.0, -w * w, -2.0 * zeta * w);
+        let b = SMatrix::<f64, 2, 1>::new(0.0, 1.0);
+        let h = 1e-3;
+        let d = Discretisation::new(&a, &b, h);
+        let z = d.step(
+            &Vector2::new(1e-9, 0.0),
+            &Vector1::zeros(),
+            &Vector1::zeros(),
+        );
+        let wd = w * (1.0 - zeta * zeta).sqrt();
+        let env = (-zeta * w * h).exp();
+        let x = 1e-9 * env * ((wd * h).cos() + zeta * w / wd * (wd * h).sin());
+        assert_relative_eq!(z[0], x, max_relative = 1e-7, epsilon = 1e-22);
+    }
+
+    /// A constant and a ramp input on x' = -x/tau + u: closed forms.
+    #[test]
+    fn first_order_hold_inputs_are_exact() {
+        let tau = 0.3;
+        let a = SMatrix::<f64, 1, 1>::new(-1.0 / tau);
+        let b = SMatrix::<f64, 1, 1>::new(1.0);
+        let h = 0.1;
+        let d = Discretisation::new(&a, &b, h);
+        let e = (-h / tau).exp();
+        // constant u = 2 from x0 = 1
+        let z = d.step(&Vector1::new(1.0), &Vector1::new(2.0), &Vector1::new(2.0));
+        assert_relative_eq!(z[0], e + 2.0 * tau * (1.0 - e), max_relative = 1e-12);
+        // ramp u(t) = t/h from x0 = 0: x(h) = (1/h) (tau h - tau^2 (1 - e))
+        let z = d.step(&Vector1::new(0.0), &Vector1::new(0.0), &Vector1::new(1.0));
+        let exact = (tau * h - tau * tau * (1.0 - e)) / h;
+        assert_relative_eq!(z[0], exact, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn rk4_is_fourth_order() {
+        let f = |_t: f64, z: &SVector<f64, 1>| SVector::<f64, 1>::new(-z[0]);
+        let err = |n: usize| {
+            let h = 1.0 / n as f64;
+            let mut z = SVector::<f64, 1>::new(1.0);
+            for k in 0..n {
+                z = rk4_step(&f, k as f64 * h, &z, h);
+            }
+            (z[0] - (-1.0f64).exp()).abs()
+        };
+        let order = (err(10) / err(20)).log2();
+        assert!((order - 4.0).abs() < 0.2, "order {order}");
+    }
+}

@@ -1,0 +1,774 @@
+//! Typed, validated scenario parameters: one section per block of the paper's diagram (Fig. 7).
+//!
+//! Every field is in SI units, named with its unit, and documented with its source: the paper's
+//! section 5 list (read through `shared/docs/reading-notes.md`), or "our default" with a reason.
+//! Scenario files are TOML; unknown keys, wrong types and out-of-range values are errors that
+//! name the key, the value and what is allowed.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// Errors in reading, overriding or validating a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {source}")]
+    Io {
+        /// Path of the file.
+        path: String,
+        /// Underlying error.
+        source: std::io::Error,
+    },
+    /// TOML syntax error, unknown key or wrong type.
+    #[error("{0}")]
+    Parse(String),
+    /// A `--set` override that names no parameter or has a malformed value.
+    #[error("{0}")]
+    Override(String),
+    /// A value outside its allowed range.
+    #[error("{key} = {value} is out of range: allowed {allowed}")]
+    OutOfRange {
+        /// `section.key` of the parameter.
+        key: String,
+        /// The offending value as written.
+        value: String,
+        /// The allowed range, in words.
+        allowed: String,
+    },
+}
+
+/// AFM cantilever, eq. 1: m_c xi'' + b_c xi' + k_c xi = -F_e.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CantileverParams {
+    /// Effective mass m_c [kg]. Paper, section 5: 4.5e-11.
+    pub mass_kg: f64,
+    /// Stiffness k_c [N/m]. Paper, section 5: 40.
+    pub stiffness_n_per_m: f64,
+    /// Viscous damping b_c [N s/m]. Paper prints 1.4e3, read as the rate b_c/m_c = 1.4e3 1/s
+    /// (reading notes), so b_c = 6.3e-8 N s/m and Q ~ 673 at 150 kHz.
+    pub damping_n_s_per_m: f64,
+}
+
+impl Default for CantileverParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 4.5e-11,
+            stiffness_n_per_m: 40.0,
+            damping_n_s_per_m: 1.4e3 * 4.5e-11,
+        }
+    }
+}
+
+/// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) and an optional meniscus.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TipSampleParams {
+    /// Hamaker constant H [J]. Paper, section 5: 1e-19.
+    pub hamaker_j: f64,
+    /// Tip radius R [m]. Paper, section 5: 20 nm.
+    pub tip_radius_m: f64,
+    /// Intermolecular distance a0 [m] (contact begins at h = a0). Paper, section 5: 1 Angstrom.
+    pub intermolecular_distance_m: f64,
+    /// Sample Young's modulus E [Pa]. Paper, section 5: 10 GPa (also 1 GPa; notes read GPa).
+    pub youngs_modulus_pa: f64,
+    /// Sample Poisson ratio nu [-]. Paper, section 5: 0.2.
+    pub poisson_ratio: f64,
+    /// Tip-sample gap at rest g0 [m] (h = g0 - x_s - xi). Paper, section 5: 10 nm.
+    pub initial_gap_m: f64,
+    /// Solid-liquid surface energy gamma_sl [J/m^2] of the capillary meniscus; the meniscus
+    /// force is 4 pi R gamma_sl. Paper gives no value: our default 0 (meniscus off).
+    pub surface_energy_j_per_m2: f64,
+    /// Separation h [m] at which a formed meniscus breaks on retraction. Our default 2 nm:
+    /// a water neck of a few molecular layers (must exceed a0).
+    pub meniscus_rupture_m: f64,
+}
+
+impl Default for TipSampleParams {
+    fn default() -> Self {
+        Self {
+            hamaker_j: 1e-19,
+            tip_radius_m: 20e-9,
+            intermolecular_distance_m: 0.1e-9,
+            youngs_modulus_pa: 10e9,
+            poisson_ratio: 0.2,
+            initial_gap_m: 10e-9,
+            surface_energy_j_per_m2: 0.0,
+            meniscus_rupture_m: 2e-9,
+        }
+    }
+}
+
+/// What load the piezo stage feels from the tip (eq. 3 as printed, or via the cantilever).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StageLoad {
+    /// -F_e directly, as eq. 3 is printed (default).
+    TipForce,
+    /// The cantilever's reaction k_c xi + b_c xi' (the tip force as transmitted by the beam).
+    CantileverReaction,
+}
+
+/// Piezo stage, eq. 3: x_s''/(2 pi f_p)^2 + x_s'/(2 pi f_p Q) + k_p x_s = tau_s - F_e.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StageParams {
+    /// Resonance frequency f_p [Hz]. Paper, section 5: 450.
+    pub resonance_hz: f64,
+    /// Quality factor Q [-]. Paper, section 5: 20.
+    pub quality_factor: f64,
+    /// Stiffness k_p [N/m]. Paper, section 5: 1.
+    pub stiffness_n_per_m: f64,
+    /// Load felt by the stage. Reading notes: -F_e as printed is the default.
+    pub load: StageLoad,
+}
+
+impl Default for StageParams {
+    fn default() -> Self {
+        Self {
+            resonance_hz: 450.0,
+            quality_factor: 20.0,
+            stiffness_n_per_m: 1.0,
+            load: StageLoad::TipForce,
+        }
+    }
+}
+
+/// Slave P controller (eq. 4) and the scaling factors (eq. 4 and 8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SlaveControllerParams {
+    /// Proportional gain K [N/m]: tau_s = K (alpha_p x_m - x_s). Paper, section 5: 150.
+    pub gain_n_per_m: f64,
+}
+
+impl Default for SlaveControllerParams {
+    fn default() -> Self {
+        Self {
+            gain_n_per_m: 150.0,
+        }
+    }
+}
+
+/// Position and force scaling (eq. 4 and 8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScalingParams {
+    /// Position scaling alpha_p [m/m]: slave command = alpha_p x_m. Paper, section 5: 0.6e-6.
+    pub position: f64,
+    /// Force scaling alpha_f [N/N]: tau_m = -alpha_f F_ct. Paper, section 5: 6e6.
+    pub force: f64,
+}
+
+impl Default for ScalingParams {
+    fn default() -> Self {
+        Self {
+            position: 0.6e-6,
+            force: 6e6,
+        }
+    }
+}
+
+/// Force modification, eq. 6 (transparency) and eq. 7 (comfortable stiffness).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForceModificationParams {
+    /// Apply eq. 6 (remove the cantilever's compliance). Paper: on.
+    pub transparency: bool,
+    /// Apply eq. 7 (map the surface stiffness into the comfortable range). Paper: on.
+    pub comfort_map: bool,
+    /// Penetration depth [m] at which the surface stiffness K_s is taken. Paper, section 5: 2.5 nm.
+    pub reference_penetration_m: f64,
+    /// Lowest comfortable stiffness k_min [N/m]. Paper, section 5: 40.
+    pub k_min_n_per_m: f64,
+    /// Highest comfortable stiffness k_max [N/m]. Paper, section 5: 200.
+    pub k_max_n_per_m: f64,
+    /// Smallest surface stiffness encountered k_e_min [N/m]. Paper, section 5: 2e-3.
+    pub k_e_min_n_per_m: f64,
+    /// Largest surface stiffness encountered k_e_max [N/m]. Paper, section 5: 2e3.
+    pub k_e_max_n_per_m: f64,
+}
+
+impl Default for ForceModificationParams {
+    fn default() -> Self {
+        Self {
+            transparency: true,
+            comfort_map: true,
+            reference_penetration_m: 2.5e-9,
+            k_min_n_per_m: 40.0,
+            k_max_n_per_m: 200.0,
+            k_e_min_n_per_m: 2e-3,
+            k_e_max_n_per_m: 2e3,
+        }
+    }
+}
+
+/// Haptic device (master), eq. 5: m_m x_m'' + b_m x_m' = tau_m + F_h, read through an encoder.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeviceParams {
+    /// Moving mass m_m [kg]. Paper gives none. Our default 0.075 kg: the apparent tip mass of a
+    /// desktop impedance device (Phantom Premium 1.5 specification, < 75 g).
+    pub mass_kg: f64,
+    /// Viscous damping b_m [N s/m]. Paper gives none. Our default 0.01 N s/m, within the
+    /// 0.002-0.02 N s/m identified for desktop impedance devices (Colgate & Schenkel 1997;
+    /// Diolaiti et al. 2006).
+    pub damping_n_s_per_m: f64,
+    /// Encoder quantisation step [m]; 0 means an ideal sensor. Our default 10 um, the
+    /// translational resolution of a Force Dimension omega.x class device (< 0.01 mm).
+    pub encoder_step_m: f64,
+    /// Initial position x_m(0) [m]. Our default 0 (gap g0 at rest).
+    pub initial_position_m: f64,
+}
+
+impl Default for DeviceParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.075,
+            damping_n_s_per_m: 0.01,
+            encoder_step_m: 10e-6,
+            initial_position_m: 0.0,
+        }
+    }
+}
+
+/// Passive human operator: the hand (mass m_h) grips the device and is pulled by a
+/// spring-damper (k_h, b_h) toward the intended hand trajectory x_d(t):
+/// F_h = k_h (x_d - x_m) + b_h (v_d - v_m) - m_h x_m''.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OperatorParams {
+    /// Hand mass m_h moving with the device [kg]. Paper gives none. Our default 0.2 kg: a
+    /// hand and forearm segment in a precision grip (Kuchenbecker, Park & Niemeyer 2003 report
+    /// 0.1-0.5 kg effective masses for wrist and hand grips).
+    pub mass_kg: f64,
+    /// Grip damping b_h [N s/m]. Our default 5 N s/m, inside the 2-20 N s/m reported for hand
+    /// and arm endpoint impedance at low co-contraction (Hogan 1989; Tsuji et al. 1995).
+    pub damping_n_s_per_m: f64,
+    /// Grip stiffness k_h [N/m]. Our default 200 N/m, at the low end of the 200-800 N/m
+    /// reported for relaxed hand and arm endpoint stiffness (Tsuji et al. 1995).
+    pub stiffness_n_per_m: f64,
+}
+
+impl Default for OperatorParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.2,
+            damping_n_s_per_m: 5.0,
+            stiffness_n_per_m: 200.0,
+        }
+    }
+}
+
+/// The indentation task performed by the operator (approach, indent, dwell, retract, hold).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskParams {
+    /// Target penetration depth [m]; the operator stops indenting when the displayed depth
+    /// a0 - h reaches it. Our default 2.5 nm (the paper's K_s reference; it reports 2.7 nm).
+    pub target_depth_m: f64,
+    /// Intended hand speed toward the sample before contact [m/s]. Our default 25 mm/s, which
+    /// puts the snap-in near 0.6 s as in the paper's Fig. 11-13.
+    pub approach_speed_m_per_s: f64,
+    /// Intended hand speed while indenting [m/s]. Our default 15 mm/s.
+    pub indent_speed_m_per_s: f64,
+    /// Dwell at the target depth [s]. Our default 0.2 s.
+    pub dwell_s: f64,
+    /// Intended hand speed on retraction [m/s]. Our default 20 mm/s.
+    pub retract_speed_m_per_s: f64,
+    /// How far behind the start the intent retracts to [m] (intent stops at
+    /// initial_position - retract_overshoot). Our default 0 (back to the start).
+    pub retract_overshoot_m: f64,
+    /// Total simulated time [s]. Our default 3 s (the paper's plots span about 3 s).
+    pub duration_s: f64,
+}
+
+impl Default for TaskParams {
+    fn default() -> Self {
+        Self {
+            target_depth_m: 2.5e-9,
+            approach_speed_m_per_s: 0.025,
+            indent_speed_m_per_s: 0.015,
+            dwell_s: 0.2,
+            retract_speed_m_per_s: 0.02,
+            retract_overshoot_m: 0.0,
+            duration_s: 3.0,
+        }
+    }
+}
+
+/// The sampled-data loop and the integration of the continuous side.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplingParams {
+    /// Sample rate 1/T of the environment and coupling [Hz]. Paper, section 5: 1000 Hz.
+    /// Allowed 10 Hz .. 10 kHz.
+    pub rate_hz: f64,
+    /// Largest integration sub-step of the slave side near or in contact [s]. Our default
+    /// 50 ns, chosen from the measured convergence study in `docs/model.md`.
+    pub max_substep_s: f64,
+    /// Tip-surface distance h - a0 [m] beyond which a whole sample is propagated in one
+    /// exponential step (the tip force is nearly constant there). Our default 2 nm (force
+    /// gradient 0.5 % of k_c), measured in `docs/model.md`.
+    pub far_field_m: f64,
+}
+
+impl Default for SamplingParams {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            max_substep_s: 50e-9,
+            far_field_m: 2e-9,
+        }
+    }
+}
+
+/// A whole scenario: one section per block.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// AFM cantilever (eq. 1).
+    pub cantilever: CantileverParams,
+    /// Tip-sample force (eq. 2).
+    pub tip_sample: TipSampleParams,
+    /// Piezo stage (eq. 3).
+    pub stage: StageParams,
+    /// Slave P controller (eq. 4).
+    pub slave_controller: SlaveControllerParams,
+    /// Scaling factors (eq. 4, 8).
+    pub scaling: ScalingParams,
+    /// Force modification (eq. 6, 7).
+    pub force_modification: ForceModificationParams,
+    /// Haptic device (eq. 5).
+    pub device: DeviceParams,
+    /// Human operator model.
+    pub operator: OperatorParams,
+    /// Indentation task.
+    pub task: TaskParams,
+    /// Sampling and integration.
+    pub sampling: SamplingParams,
+}
+
+/// A range check for one parameter.
+enum Range {
+    Positive,
+    NonNegative,
+    Between(f64, f64),
+    Any,
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Range::Positive => write!(f, "a finite number > 0"),
+            Range::NonNegative => write!(f, "a finite number >= 0"),
+            Range::Between(a, b) => write!(f, "a finite number in [{a}, {b}]"),
+            Range::Any => write!(f, "a finite number"),
+        }
+    }
+}
+
+impl Range {
+    fn holds(&self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Range::Positive => v > 0.0,
+                Range::NonNegative => v >= 0.0,
+                Range::Between(a, b) => v >= *a && v <= *b,
+                Range::Any => true,
+            }
+    }
+}
+
+fn check(key: &str, value: f64, range: Range) -> Result<(), ScenarioError> {
+    if range.holds(value) {
+        Ok(())
+    } else {
+        Err(ScenarioError::OutOfRange {
+            key: key.to_string(),
+            value: format!("{value}"),
+            allowed: range.to_string(),
+        })
+    }
+}
+
+impl Scenario {
+    /// Parse a scenario from TOML text (missing keys take their defaults) and validate it.
+    pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            ScenarioError::Parse(one_line_toml_error(text, &e, "scenario"))
+        })?;
+        Self::from_table(table)
+    }
+
+    /// Read a scenario file (TOML) and validate it.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            ScenarioError::Parse(one_line_toml_error(&text, &e, &path.display().to_string()))
+        })?;
+        Self::from_table(table)
+    }
+
+    /// Load an optional file, apply `section.key=value` overrides, and validate.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Self, ScenarioError> {
+        let mut table = match path {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+                    path: p.display().to_string(),
+                    source,
+                })?;
+                text.parse::<toml::Table>().map_err(|e| {
+                    ScenarioError::Parse(one_line_toml_error(&text, &e, &p.display().to_string()))
+                })?
+            }
+            None => toml::Table::new(),
+        };
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        Self::from_table(table)
+    }
+
+    fn from_table(table: toml::Table) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let inner = e.into_inner().message().to_string();
+                let inner = inner.lines().next().unwrap_or("").trim().to_string();
+                ScenarioError::Parse(format!("scenario key {path}: {inner}"))
+            })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Check every parameter against its allowed range.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        use Range::*;
+        let c = &self.cantilever;
+        check("cantilever.mass_kg", c.mass_kg, Positive)?;
+        check(
+            "cantilever.stiffness_n_per_m",
+            c.stiffness_n_per_m,
+            Positive,
+        )?;
+        check(
+            "cantilever.damping_n_s_per_m",
+            c.damping_n_s_per_m,
+            NonNegative,
+        )?;
+        let t = &self.tip_sample;
+        check("tip_sample.hamaker_j", t.hamaker_j, NonNegative)?;
+        check("tip_sample.tip_radius_m", t.tip_radius_m, Positive)?;
+        check(
+            "tip_sample.intermolecular_distance_m",
+            t.intermolecular_distance_m,
+            Positive,
+        )?;
+        check(
+            "tip_sample.youngs_modulus_pa",
+            t.youngs_modulus_pa,
+            Positive,
+        )?;
+        check(
+            "tip_sample.poisson_ratio",
+            t.poisson_ratio,
+            Between(-1.0, 0.4999),
+        )?;
+        check(
+            "tip_sample.initial_gap_m",
+            t.initial_gap_m,
+            Between(t.intermolecular_distance_m, 1e-6),
+        )?;
+        check(
+            "tip_sample.surface_energy_j_per_m2",
+            t.surface_energy_j_per_m2,
+            Between(0.0, 1.0),
+        )?;
+        if t.surface_energy_j_per_m2 > 0.0 {
+            check(
+                "tip_sample.meniscus_rupture_m",
+                t.meniscus_rupture_m,
+                Between(t.intermolecular_distance_m * (1.0 + 1e-9), 1e-6),
+            )?;
+        }
+        let s = &self.stage;
+        check("stage.resonance_hz", s.resonance_hz, Positive)?;
+        check("stage.quality_factor", s.quality_factor, Positive)?;
+        check("stage.stiffness_n_per_m", s.stiffness_n_per_m, NonNegative)?;
+        check(
+            "slave_controller.gain_n_per_m",
+            self.slave_controller.gain_n_per_m,
+            NonNegative,
+        )?;
+        check("scaling.position", self.scaling.position, Positive)?;
+        check("scaling.force", self.scaling.force, NonNegative)?;
+        let m = &self.force_modification;
+        check(
+            "force_modification.reference_penetration_m",
+            m.reference_penetration_m,
+            Positive,
+        )?;
+        check(
+            "force_modification.k_min_n_per_m",
+            m.k_min_n_per_m,
+            Positive,
+        )?;
+        check(
+            "force_modification.k_max_n_per_m",
+            m.k_max_n_per_m,
+            Between(m.k_min_n_per_m, f64::MAX),
+        )?;
+        check(
+            "force_modification.k_e_min_n_per_m",
+            m.k_e_min_n_per_m,
+            NonNegative,
+        )?;
+        check(
+            "force_modification.k_e_max_n_per_m",
+            m.k_e_max_n_per_m,
+            Between(m.k_e_min_n_per_m * (1.0 + 1e-12) + 1e-300, f64::MAX),
+        )?;
+        let d = &self.device;
+        check("device.mass_kg", d.mass_kg, Positive)?;
+        check("device.damping_n_s_per_m", d.damping_n_s_per_m, NonNegative)?;
+        check(
+            "device.encoder_step_m",
+            d.encoder_step_m,
+            Between(0.0, 1e-2),
+        )?;
+        check(
+            "device.initial_position_m",
+            d.initial_position_m,
+            Between(-1.0, 1.0),
+        )?;
+        let o = &self.operator;
+        check("operator.mass_kg", o.mass_kg, NonNegative)?;
+        check(
+            "operator.damping_n_s_per_m",
+            o.damping_n_s_per_m,
+            NonNegative,
+        )?;
+        check(
+            "operator.stiffness_n_per_m",
+            o.stiffness_n_per_m,
+            NonNegative,
+        )?;
+        let k = &self.task;
+        check("task.target_depth_m", k.target_depth_m, Between(0.0, 1e-6))?;
+        check(
+            "task.approach_speed_m_per_s",
+            k.approach_speed_m_per_s,
+            Between(1e-6, 10.0),
+        )?;
+        check(
+            "task.indent_speed_m_per_s",
+            k.indent_speed_m_per_s,
+            Between(1e-6, 10.0),
+        )?;
+        check("task.dwell_s", k.dwell_s, NonNegative)?;
+        check(
+            "task.retract_speed_m_per_s",
+            k.retract_speed_m_per_s,
+            Between(1e-6, 10.0),
+        )?;
+        check(
+            "task.retract_overshoot_m",
+            k.retract_overshoot_m,
+            Between(0.0, 1.0),
+        )?;
+        check("task.duration_s", k.duration_s, Between(1e-3, 3600.0))?;
+        let p = &self.sampling;
+        check("sampling.rate_hz", p.rate_hz, Between(10.0, 10_000.0))?;
+        check(
+            "sampling.max_substep_s",
+            p.max_substep_s,
+            Between(1e-10, 1.0 / p.rate_hz),
+        )?;
+        check("sampling.far_field_m", p.far_field_m, NonNegative)?;
+        let _ = Any;
+        Ok(())
+    }
+
+    /// Sample period T [s].
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.sampling.rate_hz
+    }
+
+    /// The scenario as TOML text (every parameter, resolved).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// Render a TOML parse error on one line: what, where.
+fn one_line_toml_error(text: &str, e: &toml::de::Error, origin: &str) -> String {
+    let msg = e.message().lines().next().unwrap_or("").trim();
+    match e.span() {
+        Some(span) => {
+            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
+            format!("{origin}: line {line}: {msg}")
+        }
+        None => format!("{origin}: {msg}"),
+    }
+}
+
+/// Apply one `section.key=value` override to the TOML table, checking that the key names a
+/// parameter. The value is parsed as a TOML value (a bare word is taken as a string).
+fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), ScenarioError> {
+    let Some((key, raw)) = o.split_once('=') else {
+        return Err(ScenarioError::Override(format!(
+            "--set {o}: expected section.key=value"
+        )));
+    };
+    let key = key.trim();
+    let raw = raw.trim();
+    let Some((section, name)) = key.split_once('.') else {
+        return Err(ScenarioError::Override(format!(
+            "--set {o}: expected section.key=value, with a section such as cantilever or task"
+        )));
+    };
+    let defaults = toml::Table::try_from(Scenario::default())
+        .map_err(|e| ScenarioError::Override(format!("internal: {e}")))?;
+    let Some(toml::Value::Table(sec)) = defaults.get(section) else {
+        let sections: Vec<&str> = defaults.keys().map(String::as_str).collect();
+        return Err(ScenarioError::Override(format!(
+            "--set {key}: no section `{section}`; allowed sections: {}",
+            sections.join(", ")
+        )));
+    };
+    if !sec.contains_key(name) {
+        let keys: Vec<&str> = sec.keys().map(String::as_str).collect();
+        return Err(ScenarioError::Override(format!(
+            "--set {key}: `{section}` has no parameter `{name}`; allowed: {}",
+            keys.join(", ")
+        )));
+    }
+    let value = parse_value(raw)
+        .ok_or_else(|| ScenarioError::Override(format!("--set {key}={raw}: not a valid value")))?;
+    let entry = table
+        .entry(section.to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    match entry {
+        toml::Value::Table(t) => {
+            t.insert(name.to_string(), value);
+            Ok(())
+        }
+        _ => Err(ScenarioError::Override(format!(
+            "--set {key}: `{section}` in the scenario file is not a section"
+        ))),
+    }
+}
+
+fn parse_value(raw: &str) -> Option<toml::Value> {
+    if raw.is_empty() {
+        return None;
+    }
+    let doc = format!("v = {raw}");
+    if let Ok(t) = doc.parse::<toml::Table>() {
+        return t.get("v").cloned();
+    }
+    // Bare words (for enums such as `tip-force`), and numbers written like 1e9 that TOML
+    // rejects (TOML requires a fractional part or exponent on floats: 1e9 is fine, but
+    // `inf`/`nan` literals are read as floats and rejected by validation later).
+    if raw
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Some(toml::Value::String(raw.to_string()));
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_round_trip() {
+        let s = Scenario::default();
+        s.validate().unwrap();
+        let text = s.to_toml_string();
+        let back = Scenario::from_toml_str(&text).unwrap();
+        assert_eq!(s, back);
+    }
+
+    #[test]
+    fn cantilever_quality_factor_reading() {
+        let c = CantileverParams::default();
+        let w = (c.stiffness_n_per_m / c.mass_kg).sqrt();
+        let q = c.mass_kg * w / c.damping_n_s_per_m;
+        assert!((q - 673.0).abs() < 2.0, "Q = {q}");
+        assert!((w / (2.0 * std::f64::consts::PI) - 150e3).abs() < 1e3);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = Scenario::from_toml_str("[cantilever]\nmass = 1.0\n").unwrap_err();
+        let m = e.to_string();
+        assert!(m.contains("cantilever.mass"), "{m}");
+        assert!(!m.contains('\n'));
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let e = Scenario::from_toml_str("[cantilever]\nmass_kg = \"heavy\"\n").unwrap_err();
+        assert!(e.to_string().contains("cantilever.mass_kg"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_value_range() {
+        let e = Scenario::load(None, &["cantilever.mass_kg=-1".into()]).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("cantilever.mass_kg") && m.contains("-1") && m.contains("> 0"),
+            "{m}"
+        );
+        let e = Scenario::load(None, &["sampling.rate_hz=20000".into()]).unwrap_err();
+        assert!(e.to_string().contains("sampling.rate_hz"));
+        let e = Scenario::load(None, &["device.mass_kg=nan".into()]).unwrap_err();
+        assert!(e.to_string().contains("device.mass_kg"), "{e}");
+        let e = Scenario::load(None, &["device.mass_kg=inf".into()]).unwrap_err();
+        assert!(e.to_string().contains("device.mass_kg"), "{e}");
+    }
+
+    #[test]
+    fn override_unknown_parameter() {
+        let e = Scenario::load(None, &["cantilever.colour=3".into()]).unwrap_err();
+        assert!(e.to_string().contains("no parameter `colour`"), "{e}");
+        let e = Scenario::load(None, &["nosuch.key=3".into()]).unwrap_err();
+        assert!(e.to_string().contains("no section `nosuch`"), "{e}");
+        let e = Scenario::load(None, &["mass=3".into()]).unwrap_err();
+        assert!(e.to_string().contains("section.key=value"), "{e}");
+    }
+
+    #[test]
+    fn override_applies() {
+        let s = Scenario::load(
+            None,
+            &[
+                "tip_sample.youngs_modulus_pa=1e9".into(),
+                "stage.load=cantilever-reaction".into(),
+                "force_modification.comfort_map=false".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.tip_sample.youngs_modulus_pa, 1e9);
+        assert_eq!(s.stage.load, StageLoad::CantileverReaction);
+        assert!(!s.force_modification.comfort_map);
+        // Integers are accepted where floats are expected.
+        let s = Scenario::load(None, &["sampling.rate_hz=2000".into()]).unwrap();
+        assert_eq!(s.sampling.rate_hz, 2000.0);
+    }
+
+    #[test]
+    fn malformed_toml_is_one_line() {
+        let e = Scenario::from_toml_str("[cantilever\nmass_kg = 1").unwrap_err();
+        let m = e.to_string();
+        assert!(!m.contains('\n') && m.contains("line 1"), "{m}");
+    }
+}
