@@ -271,11 +271,12 @@ pub struct TaskParams {
     /// Intended hand speed toward the sample before contact [m/s]. Our default 25 mm/s, which
     /// puts the snap-in near 0.6 s as in the paper's Fig. 11-13.
     pub approach_speed_m_per_s: f64,
-    /// Intended hand speed while indenting [m/s]. Our default 15 mm/s.
+    /// Intended hand speed while indenting [m/s]. Our default 25 mm/s (the approach speed).
     pub indent_speed_m_per_s: f64,
-    /// Dwell at the target depth [s]. Our default 0.2 s.
+    /// Dwell at the target depth [s]. Our default 0.1 s.
     pub dwell_s: f64,
-    /// Intended hand speed on retraction [m/s]. Our default 20 mm/s.
+    /// Intended hand speed on retraction [m/s]. Our default 30 mm/s, which puts the pull-off
+    /// near 2.6 s as in the paper's Fig. 13.
     pub retract_speed_m_per_s: f64,
     /// How far behind the start the intent retracts to [m] (intent stops at
     /// initial_position - retract_overshoot). Our default 0 (back to the start).
@@ -289,9 +290,9 @@ impl Default for TaskParams {
         Self {
             target_depth_m: 2.5e-9,
             approach_speed_m_per_s: 0.025,
-            indent_speed_m_per_s: 0.015,
-            dwell_s: 0.2,
-            retract_speed_m_per_s: 0.02,
+            indent_speed_m_per_s: 0.025,
+            dwell_s: 0.1,
+            retract_speed_m_per_s: 0.03,
             retract_overshoot_m: 0.0,
             duration_s: 3.0,
         }
@@ -305,12 +306,27 @@ pub struct SamplingParams {
     /// Sample rate 1/T of the environment and coupling [Hz]. Paper, section 5: 1000 Hz.
     /// Allowed 10 Hz .. 10 kHz.
     pub rate_hz: f64,
-    /// Largest integration sub-step of the slave side near or in contact [s]. Our default
-    /// 50 ns, chosen from the measured convergence study in `docs/model.md`.
+    /// Largest fine integration sub-step of the slave side [s], used where the tip force
+    /// changes fast (snap-in, bouncing, pull-off). Our default 25 ns, from the measured
+    /// convergence study in `docs/model.md`.
     pub max_substep_s: f64,
+    /// Largest coarse sub-step near or in contact [s], used while the local tip-sample
+    /// stiffness stays within `stiffness_tolerance_n_per_m` of the tabulated reference. Our
+    /// default 10 us, from the convergence study in `docs/model.md`.
+    pub coarse_substep_s: f64,
+    /// Largest change of the local tip-sample stiffness dF_e/dh [N/m] over a coarse sub-step
+    /// before it is redone with fine sub-steps. Our default 2 N/m (5 % of k_c).
+    pub stiffness_tolerance_n_per_m: f64,
+    /// Spacing of the reference stiffness table [N/m]: the linear part of each coarse step
+    /// includes the nearest tabulated stiffness. Our default 0.5 N/m.
+    pub stiffness_grid_n_per_m: f64,
+    /// Out of contact, tip-surface distance h - a0 [m] below which every step is fine: the
+    /// approach to the snap-in instability (van der Waals gradient above a third of k_c for
+    /// the defaults). Our default 0.3 nm, measured in `docs/model.md`.
+    pub fine_zone_m: f64,
     /// Tip-surface distance h - a0 [m] beyond which a whole sample is propagated in one
     /// exponential step (the tip force is nearly constant there). Our default 2 nm (force
-    /// gradient 0.5 % of k_c), measured in `docs/model.md`.
+    /// gradient 0.2 % of k_c), measured in `docs/model.md`.
     pub far_field_m: f64,
 }
 
@@ -318,7 +334,11 @@ impl Default for SamplingParams {
     fn default() -> Self {
         Self {
             rate_hz: 1000.0,
-            max_substep_s: 50e-9,
+            max_substep_s: 25e-9,
+            coarse_substep_s: 10e-6,
+            stiffness_tolerance_n_per_m: 2.0,
+            stiffness_grid_n_per_m: 0.5,
+            fine_zone_m: 0.3e-9,
             far_field_m: 2e-9,
         }
     }
@@ -589,6 +609,22 @@ impl Scenario {
             p.max_substep_s,
             Between(1e-10, 1.0 / p.rate_hz),
         )?;
+        check(
+            "sampling.coarse_substep_s",
+            p.coarse_substep_s,
+            Between(p.max_substep_s, 1.0 / p.rate_hz),
+        )?;
+        check(
+            "sampling.stiffness_tolerance_n_per_m",
+            p.stiffness_tolerance_n_per_m,
+            NonNegative,
+        )?;
+        check(
+            "sampling.stiffness_grid_n_per_m",
+            p.stiffness_grid_n_per_m,
+            Between(1e-3, 1e3),
+        )?;
+        check("sampling.fine_zone_m", p.fine_zone_m, NonNegative)?;
         check("sampling.far_field_m", p.far_field_m, NonNegative)?;
         let _ = Any;
         Ok(())

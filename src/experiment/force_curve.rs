@@ -72,6 +72,42 @@ fn stable_roots(law: &Dmt, k_c: f64, g0: f64, x_s: f64, grid: &[f64], out: &mut 
     }
 }
 
+/// Bisect the base position between `x_keep` (where a stable root satisfying `keep` exists)
+/// and `x_lose` (where none does); returns the last such position and that root.
+fn refine(
+    law: &Dmt,
+    k_c: f64,
+    g0: f64,
+    grid: &[f64],
+    mut x_keep: f64,
+    mut x_lose: f64,
+    keep: impl Fn(f64) -> bool,
+) -> (f64, f64) {
+    let mut roots = Vec::new();
+    let mut best = f64::NAN;
+    for _ in 0..60 {
+        let mid = 0.5 * (x_keep + x_lose);
+        stable_roots(law, k_c, g0, mid, grid, &mut roots);
+        match roots.iter().copied().filter(|r| keep(*r)).reduce(f64::min) {
+            Some(r) => {
+                x_keep = mid;
+                best = r;
+            }
+            None => x_lose = mid,
+        }
+    }
+    if best.is_nan() {
+        stable_roots(law, k_c, g0, x_keep, grid, &mut roots);
+        best = roots
+            .iter()
+            .copied()
+            .filter(|r| keep(*r))
+            .reduce(f64::min)
+            .unwrap_or(f64::NAN);
+    }
+    (x_keep, best)
+}
+
 /// Compute the quasi-static curve with `n` base positions per branch, from x_s = 0 to the
 /// position that indents the sample by twice the reference penetration.
 pub fn force_curve(s: &Scenario, n: usize) -> ForceCurve {
@@ -109,24 +145,17 @@ pub fn force_curve(s: &Scenario, n: usize) -> ForceCurve {
             };
             let was_contact = h_prev <= a0;
             let contact = h <= a0;
+            let x_prev = points
+                .last()
+                .map_or(x_s, |p: &CurvePoint| p.base_position_m);
             if branch == "approach" && !was_contact && contact && jump.0.is_nan() {
-                jump = (
-                    h_prev,
-                    points
-                        .last()
-                        .map_or(0.0, |p: &CurvePoint| p.base_position_m),
-                );
+                // refine the fold: the last base position with an out-of-contact equilibrium
+                let (x, r) = refine(&law, k_c, g0, &grid, x_prev, x_s, |r| r > a0);
+                jump = (r, x);
             }
             if branch == "retract" && was_contact && !contact && pull.0.is_nan() {
-                let last = points.last().copied().unwrap_or(CurvePoint {
-                    branch,
-                    base_position_m: x_s,
-                    separation_m: h_prev,
-                    tip_surface_distance_m: h_prev - a0,
-                    deflection_m: 0.0,
-                    tip_force_n: law.force(h_prev),
-                });
-                pull = (last.separation_m, last.tip_force_n, last.base_position_m);
+                let (x, r) = refine(&law, k_c, g0, &grid, x_prev, x_s, |r| r <= a0);
+                pull = (r, law.force(r), x);
             }
             h_prev = h;
             let fe = law.force(h);

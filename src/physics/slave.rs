@@ -3,9 +3,17 @@
 //! h = g0 - x_s - xi.
 //!
 //! The linear part (stage, controller, cantilever) is propagated exactly; the tip force enters
-//! as an input treated by ETD2 (see [`crate::integrate`]). Far from the surface the tip force is
-//! nearly constant over a sample, and a whole sample is one exponential step; near or in
-//! contact the sample is split into equal sub-steps no longer than `max_substep_s`.
+//! as an input treated by ETD2 (see [`crate::integrate`]). Three regimes, chosen per step:
+//!
+//! - far field (h - a0 > `far_field_m`): the tip force is nearly constant over a sample, and a
+//!   whole sample is one exponential step;
+//! - near field and smooth contact: coarse sub-steps (`coarse_substep_s`) whose linear part
+//!   also contains a reference tip-sample stiffness g_i, the tabulated value nearest the local
+//!   dF_e/dh (so only the small residual F_e - g_i h is treated explicitly, and the 325 kHz
+//!   cantilever-on-surface mode is propagated exactly);
+//! - events (the contact state changes, or the local stiffness moves by more than
+//!   `stiffness_tolerance_n_per_m` within a coarse step): that coarse step is redone with fine
+//!   sub-steps (`max_substep_s`) and the force fully explicit.
 
 use super::{
     cantilever::Cantilever,
@@ -69,10 +77,101 @@ pub struct SlaveSide<L: TipSampleForce = Dmt> {
     pub gap: f64,
     /// State (x_s [m], x_s' [m/s], xi [m], xi' [m/s]).
     pub state: Vector4<f64>,
-    sub: Discretisation<4, 2>,
-    n_sub: u32,
+    fine: Discretisation<4, 2>,
+    n_fine: u32,
+    n_coarse: u32,
     whole: Discretisation<4, 2>,
-    far_field: f64,
+    table: StiffnessTable,
+    settings: Integration,
+}
+
+/// Integration settings of the slave side (see [`crate::scenario::SamplingParams`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Integration {
+    /// Sample period T [s].
+    pub period: f64,
+    /// Largest fine sub-step [s].
+    pub max_substep: f64,
+    /// Largest coarse sub-step [s].
+    pub coarse_substep: f64,
+    /// Stiffness change that sends a coarse step to fine sub-steps [N/m].
+    pub stiffness_tolerance: f64,
+    /// Spacing of the reference stiffness table [N/m].
+    pub stiffness_grid: f64,
+    /// Out-of-contact distance h - a0 [m] below which every step is fine.
+    pub fine_zone: f64,
+    /// Far-field distance h - a0 [m] (INFINITY: never one step per sample).
+    pub far_field: f64,
+}
+
+impl Integration {
+    /// Settings from a scenario.
+    pub fn from_scenario(s: &Scenario) -> Self {
+        let p = &s.sampling;
+        Self {
+            period: s.period_s(),
+            max_substep: p.max_substep_s,
+            coarse_substep: p.coarse_substep_s,
+            stiffness_tolerance: p.stiffness_tolerance_n_per_m,
+            stiffness_grid: p.stiffness_grid_n_per_m,
+            fine_zone: p.fine_zone_m,
+            far_field: p.far_field_m,
+        }
+    }
+}
+
+/// Lazily filled table of coarse-step discretisations, one per reference stiffness g_i.
+#[derive(Debug, Clone)]
+struct StiffnessTable {
+    a: Matrix4<f64>,
+    b: SMatrix<f64, 4, 2>,
+    h: f64,
+    spacing: f64,
+    /// Index offset: entry k holds g = (k - offset) * spacing.
+    offset: i64,
+    entries: Vec<Option<Box<Discretisation<4, 2>>>>,
+}
+
+/// Stiffness range covered by the table [N/m]; beyond it, steps are fine.
+const TABLE_RANGE_N_PER_M: f64 = 4000.0;
+
+impl StiffnessTable {
+    fn new(a: Matrix4<f64>, b: SMatrix<f64, 4, 2>, h: f64, spacing: f64) -> Self {
+        let offset = (TABLE_RANGE_N_PER_M / spacing).ceil() as i64;
+        Self {
+            a,
+            b,
+            h,
+            spacing,
+            offset,
+            entries: vec![None; (2 * offset + 1) as usize],
+        }
+    }
+
+    /// Index and stiffness of the entry nearest `g`, if inside the table.
+    #[inline]
+    fn index(&self, g: f64) -> Option<(usize, f64)> {
+        let k = (g / self.spacing).round();
+        if k.is_nan() || k.abs() > self.offset as f64 {
+            return None;
+        }
+        Some(((k as i64 + self.offset) as usize, k * self.spacing))
+    }
+
+    /// The discretisation for entry `i` with stiffness `g`: the linear part includes
+    /// F_e ~ g h = g (g0 - x_s - xi), i.e. A_g = A - g b_F (1, 0, 1, 0).
+    #[inline]
+    fn get(&mut self, i: usize, g: f64) -> &Discretisation<4, 2> {
+        let (a, b, h) = (self.a, self.b, self.h);
+        self.entries[i].get_or_insert_with(|| {
+            let mut ag = a;
+            for r in 0..4 {
+                ag[(r, 0)] -= g * b[(r, 1)];
+                ag[(r, 2)] -= g * b[(r, 1)];
+            }
+            Box::new(Discretisation::new(&ag, &b, h))
+        })
+    }
 }
 
 impl SlaveSide<Dmt> {
@@ -88,30 +187,26 @@ impl SlaveSide<Dmt> {
             law,
             meniscus,
             s.tip_sample.initial_gap_m,
-            s.period_s(),
-            s.sampling.max_substep_s,
-            s.sampling.far_field_m,
+            Integration::from_scenario(s),
         )
     }
 }
 
 impl<L: TipSampleForce> SlaveSide<L> {
-    /// Assemble the slave side for sample period `t`, sub-steps of at most `max_substep` and
-    /// a far-field distance `far_field` (h - a0 beyond which a sample is one step; use
-    /// `f64::INFINITY` to always sub-step).
-    #[allow(clippy::too_many_arguments)]
+    /// Assemble the slave side with integration settings `settings`.
     pub fn new(
         stage: Stage,
         cantilever: Cantilever,
         law: L,
         meniscus: Meniscus,
         gap: f64,
-        t: f64,
-        max_substep: f64,
-        far_field: f64,
+        settings: Integration,
     ) -> Self {
         let (a, b) = Self::matrices(&stage, &cantilever);
-        let n_sub = (t / max_substep - 1e-9).ceil().max(1.0) as u32;
+        let t = settings.period;
+        let n_coarse = (t / settings.coarse_substep - 1e-9).ceil().max(1.0) as u32;
+        let h_coarse = t / n_coarse as f64;
+        let n_fine = (h_coarse / settings.max_substep - 1e-9).ceil().max(1.0) as u32;
         let mut s = Self {
             stage,
             cantilever,
@@ -119,17 +214,15 @@ impl<L: TipSampleForce> SlaveSide<L> {
             meniscus,
             gap,
             state: Vector4::zeros(),
-            sub: Discretisation::new(&a, &b, t / n_sub as f64),
-            n_sub,
+            fine: Discretisation::new(&a, &b, h_coarse / n_fine as f64),
+            n_fine,
+            n_coarse,
             whole: Discretisation::new(&a, &b, t),
-            far_field,
+            table: StiffnessTable::new(a, b, h_coarse, settings.stiffness_grid),
+            settings,
         };
         // start at rest in static equilibrium of the cantilever with the far-field force
-        let mut xi = 0.0;
-        for _ in 0..50 {
-            xi = -s.law.force(gap - xi) / cantilever.stiffness;
-        }
-        s.state[2] = xi;
+        s.settle(0.0);
         s
     }
 
@@ -225,9 +318,14 @@ impl<L: TipSampleForce> SlaveSide<L> {
         self.stage.damping * z[1] * z[1] + self.cantilever.damping * z[3] * z[3]
     }
 
-    /// Number of sub-steps a near-field sample uses.
-    pub fn substeps_per_sample(&self) -> u32 {
-        self.n_sub
+    /// Coarse sub-steps per sample and fine sub-steps per coarse step.
+    pub fn substeps(&self) -> (u32, u32) {
+        (self.n_coarse, self.n_fine)
+    }
+
+    /// Integration settings.
+    pub fn settings(&self) -> &Integration {
+        &self.settings
     }
 
     /// Advance one sample under the commanded position `u` [m] (held over the sample).
@@ -235,10 +333,17 @@ impl<L: TipSampleForce> SlaveSide<L> {
         let a0 = self.law.contact_separation();
         let x_s0 = self.state[0];
         let h0 = self.separation();
-        let mut report = None;
-        if h0 - a0 > self.far_field && !self.meniscus.formed {
+        let f_start = self.tip_force_at(h0);
+        let mut r = SampleReport {
+            tip_force: f_start,
+            min_tip_force: f_start,
+            max_tip_force: f_start,
+            ..SampleReport::default()
+        };
+        let mut done = false;
+        if h0 - a0 > self.settings.far_field && !self.meniscus.formed {
             let saved = self.state;
-            let r = Self::etd2(
+            Self::etd2(
                 &self.whole,
                 1,
                 &mut self.state,
@@ -246,31 +351,84 @@ impl<L: TipSampleForce> SlaveSide<L> {
                 &self.law,
                 &mut self.meniscus,
                 self.gap,
+                &mut r,
             );
-            if self.separation() - a0 > self.far_field {
-                report = Some(r);
+            if self.separation() - a0 > self.settings.far_field {
+                done = true;
             } else {
                 self.state = saved;
+                r = SampleReport {
+                    tip_force: f_start,
+                    min_tip_force: f_start,
+                    max_tip_force: f_start,
+                    ..SampleReport::default()
+                };
             }
         }
-        let mut r = match report {
-            Some(r) => r,
-            None => Self::etd2(
-                &self.sub,
-                self.n_sub,
-                &mut self.state,
-                u,
-                &self.law,
-                &mut self.meniscus,
-                self.gap,
-            ),
-        };
+        if !done {
+            for _ in 0..self.n_coarse {
+                self.coarse_step(u, &mut r);
+            }
+        }
         r.supplied_j = self.stage.gain * u * (self.state[0] - x_s0);
         self.check()?;
         Ok(r)
     }
 
-    /// `n` ETD2 steps with discretisation `d` under commanded position `u`.
+    /// One coarse sub-step with the tabulated reference stiffness nearest the local one;
+    /// redone with fine sub-steps when the contact state or the meniscus changes, or the local
+    /// stiffness moves by more than the tolerance.
+    #[inline]
+    fn coarse_step(&mut self, u: f64, r: &mut SampleReport) {
+        let a0 = self.law.contact_separation();
+        let z0 = self.state;
+        let h0 = self.separation_of(&z0);
+        let g_local = self.law.gradient(h0);
+        let formed = self.meniscus.formed;
+        let zone = h0 > a0 && h0 - a0 < self.settings.fine_zone;
+        if let (false, Some((i, g))) = (zone, self.table.index(g_local)) {
+            let d = self.table.get(i, g);
+            let fm = self.meniscus.force();
+            let q = |h: f64| self.law.force(h) + fm + g * (self.gap - h);
+            let sep = |z: &Vector4<f64>| self.gap - z[0] - z[2];
+            let q0 = q(h0);
+            let pred = d.phi * z0 + d.gamma0.column(0) * u + d.gamma0.column(1) * q0;
+            let q1 = q(sep(&pred));
+            let z1 = pred + d.gamma1.column(1) * (q1 - q0);
+            let h1 = sep(&z1);
+            let smooth = (h0 <= a0) == (h1 <= a0)
+                && !(h1 > a0 && h1 - a0 < self.settings.fine_zone)
+                && (self.law.gradient(h1) - g_local).abs() <= self.settings.stiffness_tolerance;
+            let mut m = self.meniscus;
+            if m.enabled() {
+                m.update(h1);
+            }
+            if smooth && m.formed == formed {
+                self.state = z1;
+                self.meniscus = m;
+                let f = self.law.force(h1) + m.force();
+                r.tip_force = f;
+                r.min_tip_force = r.min_tip_force.min(f);
+                r.max_tip_force = r.max_tip_force.max(f);
+                r.substeps += 1;
+                return;
+            }
+        }
+        Self::etd2(
+            &self.fine,
+            self.n_fine,
+            &mut self.state,
+            u,
+            &self.law,
+            &mut self.meniscus,
+            self.gap,
+            r,
+        );
+    }
+
+    /// `n` ETD2 steps with discretisation `d` under commanded position `u`, the tip force
+    /// fully explicit; updates the report's extremes, contact changes and step count.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn etd2(
         d: &Discretisation<4, 2>,
@@ -280,7 +438,8 @@ impl<L: TipSampleForce> SlaveSide<L> {
         law: &L,
         meniscus: &mut Meniscus,
         gap: f64,
-    ) -> SampleReport {
+        r: &mut SampleReport,
+    ) {
         let a0 = law.contact_separation();
         let c: Vector4<f64> = d.gamma0.column(0) * u;
         let g0f: Vector4<f64> = d.gamma0.column(1).into();
@@ -288,9 +447,7 @@ impl<L: TipSampleForce> SlaveSide<L> {
         let sep = |z: &Vector4<f64>| gap - z[0] - z[2];
         let mut h = sep(z);
         let mut f0 = law.force(h) + meniscus.force();
-        let (mut fmin, mut fmax) = (f0, f0);
         let mut contact = h <= a0;
-        let mut changes = 0;
         for _ in 0..n {
             let pred = d.phi * *z + c + g0f * f0;
             let f1 = law.force(sep(&pred)) + meniscus.force();
@@ -300,20 +457,14 @@ impl<L: TipSampleForce> SlaveSide<L> {
                 meniscus.update(h);
             }
             f0 = law.force(h) + meniscus.force();
-            fmin = fmin.min(f0);
-            fmax = fmax.max(f0);
+            r.min_tip_force = r.min_tip_force.min(f0);
+            r.max_tip_force = r.max_tip_force.max(f0);
             let now = h <= a0;
-            changes += u32::from(now != contact);
+            r.contact_changes += u32::from(now != contact);
             contact = now;
         }
-        SampleReport {
-            tip_force: f0,
-            min_tip_force: fmin,
-            max_tip_force: fmax,
-            contact_changes: changes,
-            supplied_j: 0.0,
-            substeps: n,
-        }
+        r.tip_force = f0;
+        r.substeps += n;
     }
 
     fn check(&self) -> Result<(), SlaveBlock> {
@@ -328,5 +479,156 @@ impl<L: TipSampleForce> SlaveSide<L> {
             return Err(SlaveBlock::Cantilever);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn fine_everywhere(period: f64, dt: f64) -> Integration {
+        Integration {
+            period,
+            max_substep: dt,
+            coarse_substep: dt,
+            stiffness_tolerance: -1.0,
+            stiffness_grid: 0.5,
+            fine_zone: 0.0,
+            far_field: f64::INFINITY,
+        }
+    }
+
+    fn with(s: &Scenario, settings: Integration) -> SlaveSide {
+        let sl = SlaveSide::from_scenario(s);
+        SlaveSide::new(
+            sl.stage,
+            sl.cantilever,
+            sl.law,
+            sl.meniscus,
+            sl.gap,
+            settings,
+        )
+    }
+
+    /// Free cantilever: rings at sqrt(k_c/m_c)/2pi = 150 kHz and decays with Q = 673
+    /// (independent of the integrator: from the parameters alone).
+    #[test]
+    fn free_cantilever_rings_at_150_khz_with_q_673() {
+        let mut s = Scenario::default();
+        s.tip_sample.initial_gap_m = 1e-6; // far from the surface: F_e ~ 0
+        let dt = 0.25e-6;
+        let mut sl = with(&s, fine_everywhere(dt, dt / 4.0));
+        sl.state = Vector4::new(0.0, 0.0, 1e-9, 0.0);
+        let mut crossings = vec![];
+        let mut peaks: Vec<(f64, f64)> = vec![];
+        let (mut prev, mut prev2) = (sl.state[2], sl.state[2]);
+        for k in 1..=8000 {
+            sl.advance(0.0).unwrap();
+            let xi = sl.state[2];
+            if prev > 0.0 && xi <= 0.0 {
+                // linear interpolation of the crossing
+                crossings.push((k as f64 - 1.0 + prev / (prev - xi)) * dt);
+            }
+            if prev > prev2 && prev > xi {
+                peaks.push(((k - 1) as f64 * dt, prev));
+            }
+            prev2 = prev;
+            prev = xi;
+        }
+        let n = crossings.len() - 1;
+        let f = n as f64 / (crossings[n] - crossings[0]);
+        let c = &sl.cantilever;
+        let wn = c.natural_angular_frequency();
+        let zeta = 1.0 / (2.0 * c.quality_factor());
+        let fd = wn * (1.0 - zeta * zeta).sqrt() / (2.0 * std::f64::consts::PI);
+        assert_relative_eq!(f, fd, max_relative = 2e-4);
+        assert!((f - 150e3).abs() < 0.5e3, "f = {f}");
+        // Q from the envelope: x(t) ~ exp(-pi f t / Q)
+        let (t0, a0) = peaks[5];
+        let (t1, a1) = peaks[peaks.len() - 5];
+        let q = std::f64::consts::PI * fd * (t1 - t0) / (a0 / a1).ln();
+        assert!((q - 673.0).abs() < 0.02 * 673.0, "Q = {q}");
+    }
+
+    /// Static slave gain K / (K + k_p) in free motion.
+    #[test]
+    fn static_slave_gain() {
+        let mut s = Scenario::default();
+        s.tip_sample.initial_gap_m = 1e-6;
+        let mut sl = SlaveSide::from_scenario(&s);
+        let u = 5e-9;
+        for _ in 0..300 {
+            sl.advance(u).unwrap();
+        }
+        assert_relative_eq!(sl.state[0] / u, 150.0 / 151.0, max_relative = 1e-3);
+        assert_relative_eq!(sl.stage.static_gain(), 150.0 / 151.0, max_relative = 1e-12);
+        // the stage under the controller: 5.5 kHz, damping ratio about 0.002 (reading notes)
+        let f = sl.stage.closed_loop_angular_frequency() / (2.0 * std::f64::consts::PI);
+        assert!((f - 5530.0).abs() < 20.0, "{f}");
+        assert!((sl.stage.closed_loop_damping_ratio() - 0.002).abs() < 0.0003);
+    }
+
+    /// ETD2 is second order where the force is smooth (van der Waals region, no contact).
+    #[test]
+    fn integrator_is_second_order() {
+        let s = Scenario::default();
+        let t = 2e-6;
+        let run = |dt: f64| {
+            let mut sl = with(&s, fine_everywhere(t, dt));
+            // at rest about 0.6 nm from the surface, then the cantilever is kicked so that it
+            // rings by about 0.15 nm through the steep van der Waals field
+            sl.settle(9.0e-9);
+            sl.state[3] = 0.15e-9 * sl.cantilever.natural_angular_frequency();
+            let mut f = 0.0;
+            for _ in 0..10 {
+                f = sl.advance(9.0e-9).unwrap().tip_force;
+                assert!(sl.separation() > 0.2e-9, "{}", sl.separation());
+            }
+            f
+        };
+        let reference = run(t / 512.0);
+        let e1 = (run(t / 4.0) - reference).abs();
+        let e2 = (run(t / 8.0) - reference).abs();
+        let order = (e1 / e2).log2();
+        assert!(
+            (1.7..2.4).contains(&order),
+            "order {order} ({e1:e}, {e2:e})"
+        );
+    }
+
+    /// Energy balance of the continuous slave side through snap-in, contact and back: the work
+    /// of the commanded controller force equals the change of stored energy plus what the
+    /// dampers dissipated.
+    #[test]
+    fn energy_balance_through_contact() {
+        let s = Scenario::default();
+        let dt = 5e-9;
+        let mut sl = with(&s, fine_everywhere(dt, dt));
+        let u0 = 9.6e-9;
+        sl.settle(u0);
+        let e0 = sl.stored_energy();
+        let (mut supplied, mut dissipated) = (0.0, 0.0);
+        let n = 60_000;
+        let mut contact_seen = false;
+        for k in 0..n {
+            // 300 us in at 20 um/s, back out at the same speed
+            let tk = k as f64 * dt;
+            let u = u0 + 2e-5 * if k < n / 2 { tk } else { (n as f64 * dt) - tk };
+            let p0 = sl.dissipation_rate(&sl.state);
+            let r = sl.advance(u).unwrap();
+            let p1 = sl.dissipation_rate(&sl.state);
+            supplied += r.supplied_j;
+            dissipated += 0.5 * (p0 + p1) * dt;
+            contact_seen |= sl.separation() <= 0.1e-9;
+        }
+        assert!(contact_seen);
+        let stored = sl.stored_energy() - e0;
+        let scale = supplied.abs().max(dissipated).max(stored.abs());
+        let imbalance = supplied - stored - dissipated;
+        assert!(
+            imbalance.abs() < 1e-3 * scale,
+            "imbalance {imbalance:e} of {scale:e}"
+        );
     }
 }

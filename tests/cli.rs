@@ -1,0 +1,213 @@
+//! The binary on good and bad input: messages, exit status, and no partial outputs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn nanotele(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nanotele"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nanotele-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Exit 2, a single line that contains every `needle`, and nothing in `out`.
+fn assert_bad_input(o: &Output, needles: &[&str], out: &Path) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
+    for n in needles {
+        assert!(e.contains(n), "{e:?} lacks {n:?}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+    let left: Vec<_> = std::fs::read_dir(out)
+        .map(|d| d.flatten().collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "no output files: {left:?}");
+}
+
+#[test]
+fn bad_scenarios_and_overrides() {
+    let dir = tmp("bad");
+    let out = dir.join("out");
+    let outs = out.to_str().unwrap();
+    let cases: &[(&str, &[&str])] = &[
+        ("[cantilever\nmass_kg = 1", &["line 1"]),
+        ("[cantilever]\nmass = 1.0", &["cantilever.mass"]),
+        ("[cantilever]\nmass_kg = \"heavy\"", &["cantilever.mass_kg"]),
+        (
+            "[cantilever]\nmass_kg = 0.0",
+            &["cantilever.mass_kg", "0", "> 0"],
+        ),
+        ("[device]\nmass_kg = -1.0", &["device.mass_kg", "-1"]),
+        (
+            "[cantilever]\nstiffness_n_per_m = -40.0",
+            &["cantilever.stiffness_n_per_m", "-40"],
+        ),
+        (
+            "[sampling]\nrate_hz = 0.0",
+            &["sampling.rate_hz", "[10, 10000]"],
+        ),
+        (
+            "[sampling]\nmax_substep_s = 0.0",
+            &["sampling.max_substep_s"],
+        ),
+        (
+            "[operator]\nstiffness_n_per_m = nan",
+            &["operator.stiffness_n_per_m", "NaN"],
+        ),
+        (
+            "[tip_sample]\nyoungs_modulus_pa = inf",
+            &["tip_sample.youngs_modulus_pa", "inf"],
+        ),
+        ("[nosuch]\nx = 1", &["nosuch"]),
+    ];
+    for (i, (text, needles)) in cases.iter().enumerate() {
+        let f = dir.join(format!("case{i}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let o = nanotele(&["run", f.to_str().unwrap(), "--out", outs]);
+        assert_bad_input(&o, needles, &out);
+    }
+    let sets: &[(&str, &[&str])] = &[
+        (
+            "cantilever.colour=3",
+            &["cantilever.colour", "no parameter"],
+        ),
+        ("nosuch.key=1", &["no section `nosuch`"]),
+        ("mass=1", &["section.key=value"]),
+        ("sampling.rate_hz=20000", &["sampling.rate_hz", "20000"]),
+        ("device.mass_kg=nan", &["device.mass_kg"]),
+        ("stage.load=sideways", &["stage.load", "sideways"]),
+    ];
+    for (set, needles) in sets {
+        let o = nanotele(&["run", "--set", set, "--out", outs]);
+        assert_bad_input(&o, needles, &out);
+        let o = nanotele(&["force-curve", "--set", set, "--out", outs]);
+        assert_bad_input(&o, needles, &out);
+    }
+    let o = nanotele(&[
+        "run",
+        dir.join("missing.toml").to_str().unwrap(),
+        "--out",
+        outs,
+    ]);
+    assert_bad_input(&o, &["missing.toml"], &out);
+}
+
+#[test]
+fn help_shows_an_example_for_each_command() {
+    for cmd in ["run", "force-curve"] {
+        let o = nanotele(&[cmd, "--help"]);
+        assert!(o.status.success());
+        let s = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            s.contains("Example:") && s.contains(&format!("nanotele {cmd}")),
+            "{s}"
+        );
+    }
+}
+
+#[test]
+fn divergence_stops_with_time_and_block_and_writes_partial_outputs() {
+    let dir = tmp("diverge");
+    let out = dir.join("out");
+    // a force scaling a thousand times the paper's: the haptic loop diverges in contact
+    let o = nanotele(&[
+        "run",
+        "--set",
+        "scaling.force=6e11",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("diverged at t =") && e.contains("incomplete"),
+        "{e}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["complete"], false);
+    let t = summary["failure"]["time_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 3.0);
+    assert!(e.contains(summary["failure"]["block"].as_str().unwrap()));
+    let rows = std::fs::read_to_string(out.join("timeseries.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(rows as u64 - 1, summary["samples"].as_u64().unwrap());
+    assert!(!out.join(".timeseries.csv.partial").exists());
+}
+
+#[test]
+fn run_writes_timeseries_and_summary() {
+    let dir = tmp("run");
+    let out = dir.join("out");
+    let o = nanotele(&["run", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "time_s",
+        "master_position_m",
+        "master_velocity_m_per_s",
+        "command_m",
+        "slave_position_m",
+        "deflection_m",
+        "tip_surface_distance_m",
+        "tip_force_n",
+        "rendered_force_n",
+        "operator_force_n",
+    ] {
+        assert!(header.split(',').any(|c| c == col), "{col} in {header}");
+    }
+    assert_eq!(csv.lines().count(), 3001);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "max_penetration_m",
+        "min_tip_force_n",
+        "max_tip_force_n",
+        "max_device_force_n",
+        "device_energy_in_j",
+    ] {
+        assert!(s[key].is_number(), "{key}");
+    }
+    assert_eq!(s["scenario"]["cantilever"]["stiffness_n_per_m"], 40.0);
+    assert_eq!(s["complete"], true);
+}
+
+#[test]
+fn force_curve_writes_both_branches() {
+    let dir = tmp("fc");
+    let out = dir.join("out");
+    let o = nanotele(&[
+        "force-curve",
+        "--points",
+        "500",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("force_curve.csv")).unwrap();
+    assert!(csv.lines().any(|l| l.starts_with("approach,")));
+    assert!(csv.lines().any(|l| l.starts_with("retract,")));
+    let o = nanotele(&[
+        "force-curve",
+        "--points",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
