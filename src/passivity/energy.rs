@@ -24,7 +24,9 @@
 
 use serde::Serialize;
 
-use super::error::{PassivityError, Result, check_equal_len, check_scalar, check_series, check_step};
+use super::error::{
+    PassivityError, Result, check_equal_len, check_scalar, check_series, check_step,
+};
 
 /// Cumulative energy into the port, `E_k = T sum_{j=0..=k} f_j v_j` [J].
 ///

@@ -81,7 +81,9 @@ pub enum PassivityError {
         right: String,
     },
     /// The operation needs a proper transfer function (numerator degree <= denominator degree).
-    #[error("improper transfer function: numerator degree {num_degree} > denominator degree {den_degree}")]
+    #[error(
+        "improper transfer function: numerator degree {num_degree} > denominator degree {den_degree}"
+    )]
     Improper {
         /// Numerator degree.
         num_degree: usize,
@@ -115,7 +117,9 @@ pub enum PassivityError {
         series: &'static str,
     },
     /// A window of samples does not fit the data.
-    #[error("window {start}..{end} does not fit {len} samples (need start < end <= len, end - start >= 2)")]
+    #[error(
+        "window {start}..{end} does not fit {len} samples (need start < end <= len, end - start >= 2)"
+    )]
     BadWindow {
         /// Window start (inclusive).
         start: usize,
@@ -184,7 +188,12 @@ pub(crate) fn check_series(series: &'static str, values: &[f64]) -> Result<()> {
 }
 
 /// Check that two series have equal length.
-pub(crate) fn check_equal_len(a: &'static str, av: &[f64], b: &'static str, bv: &[f64]) -> Result<()> {
+pub(crate) fn check_equal_len(
+    a: &'static str,
+    av: &[f64],
+    b: &'static str,
+    bv: &[f64],
+) -> Result<()> {
     if av.len() == bv.len() {
         Ok(())
     } else {

@@ -512,7 +512,12 @@ impl Tf {
     }
 
     /// Logarithmic frequency grid [rad/s] for the index search.
-    fn grid(&self, poles: &[Complex<f64>], zeros: &[Complex<f64>], opts: &NyquistOptions) -> Vec<f64> {
+    fn grid(
+        &self,
+        poles: &[Complex<f64>],
+        zeros: &[Complex<f64>],
+        opts: &NyquistOptions,
+    ) -> Vec<f64> {
         let margin = 10f64.powf(opts.decades_beyond);
         // Characteristic frequencies of the roots, and whether each lies on the boundary.
         let chars: Vec<(f64, bool)> = poles
@@ -534,7 +539,9 @@ impl Tf {
             .collect();
         let (mut lo, mut hi) = chars
             .iter()
-            .fold((f64::INFINITY, 0.0_f64), |(a, b), (w, _)| (a.min(*w), b.max(*w)));
+            .fold((f64::INFINITY, 0.0_f64), |(a, b), (w, _)| {
+                (a.min(*w), b.max(*w))
+            });
         if chars.is_empty() {
             lo = 1.0;
             hi = 1.0;
@@ -624,7 +631,10 @@ impl Tf {
         let cp_phi = poly_from_roots(&eigenvalues(&phi)?);
         let cp_closed = poly_from_roots(&eigenvalues(&(&phi - &gamma * &c))?);
         // num = det(zI - Phi + Gamma C) + (D - 1) det(zI - Phi).
-        let num = poly_add(&cp_closed, &cp_phi.iter().map(|x| (d - 1.0) * x).collect::<Vec<_>>());
+        let num = poly_add(
+            &cp_closed,
+            &cp_phi.iter().map(|x| (d - 1.0) * x).collect::<Vec<_>>(),
+        );
         Tf::discrete(&num, &cp_phi, dt)
     }
 }
@@ -661,8 +671,9 @@ fn poly_add(a: &[f64], b: &[f64]) -> Vec<f64> {
 }
 
 fn horner(p: &[f64], z: Complex<f64>) -> Complex<f64> {
-    p.iter()
-        .fold(Complex::new(0.0, 0.0), |acc, c| acc * z + Complex::new(*c, 0.0))
+    p.iter().fold(Complex::new(0.0, 0.0), |acc, c| {
+        acc * z + Complex::new(*c, 0.0)
+    })
 }
 
 /// Monic real polynomial with the given roots (complex roots in conjugate pairs).
@@ -786,5 +797,9 @@ fn golden_section_log(f: &impl Fn(f64) -> Option<f64>, a: f64, b: f64, tol: f64)
             f2 = g(x2);
         }
     }
-    if f1 <= f2 { (x1.exp(), f1) } else { (x2.exp(), f2) }
+    if f1 <= f2 {
+        (x1.exp(), f1)
+    } else {
+        (x2.exp(), f2)
+    }
 }
