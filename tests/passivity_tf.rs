@@ -372,6 +372,11 @@ mod passivity {
             Tf::gain(1.0).unwrap().feedback(&Tf::gain(-1.0).unwrap()),
             Err(PassivityError::ZeroDenominator)
         );
+        // Absurdly scaled coefficients: an answer or an error, never a panic or a hang.
+        let wild = Tf::continuous(&[1.0], &[1e-300, 1.0, 1e300]).unwrap();
+        let _ = wild.isp_index();
+        let _ = wild.osp_index();
+        let _ = wild.to_discrete_zoh(1e-3);
         let bad = nanotele::passivity::tf::NyquistOptions {
             points_per_decade: 1,
             ..Default::default()

@@ -4,7 +4,7 @@
 //! `W >= 0` with
 //!
 //! ```text
-//! W(k + 1) <= W(0) + sum_{j=s..=k} (y_j u_j - rho y_j^2 - phi u_j^2) dt    for every k in the window
+//! W(k + 1) <= W(0) + sum_{j=s..=k} (y_j u_j - rho y_j^2 - phi u_j^2) dt,  every k in the window
 //! ```
 //!
 //! (the sum is the supply of samples `s..=k`; `W(k + 1)` is the storage after sample `k`).
@@ -19,7 +19,7 @@
 //!
 //! * default `0`: the block starts at rest (true when the window starts at the beginning of a
 //!   record that starts at rest), so the cumulative supply must stay `>= 0` at every sample;
-//! * a finite bound `W0 > 0` [J]: for a window that starts mid-record, when the energy stored
+//! * a finite bound `W0 > 0` \[J\]: for a window that starts mid-record, when the energy stored
 //!   at its start is known not to exceed `W0`.
 //!
 //! With `A_k = sum y u dt` and `B_k = sum y^2 dt` (OSP) or `sum u^2 dt` (ISP) the condition
@@ -41,7 +41,7 @@ use super::error::{PassivityError, Result, check_equal_len, check_series, check_
 /// Options of the data indices.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DataIndexOptions {
-    /// Upper bound `W0` of the storage at the start of the window [J] (units of `u y dt`).
+    /// Upper bound `W0` of the storage at the start of the window \[J\] (units of `u y dt`).
     /// Default: 0 (start at rest).
     pub initial_storage_bound_j: f64,
     /// Samples to evaluate, `start..end` (end exclusive). Default: `None`, the whole record.
@@ -68,13 +68,13 @@ pub struct DataIndex {
     pub critical_sample: usize,
     /// Samples over which the condition was evaluated, `start..end`.
     pub window: Range<usize>,
-    /// The storage bound `W0` used [J].
+    /// The storage bound `W0` used \[J\].
     pub initial_storage_bound_j: f64,
 }
 
 /// Largest OSP index `rho` (with `phi = 0`) for which eq. 10 holds along the record.
 ///
-/// `u`, `y`: input and output samples (`u y` a power, e.g. N and m/s), `dt` [s].
+/// `u`, `y`: input and output samples (`u y` a power, e.g. N and m/s), `dt` \[s\].
 ///
 /// # Errors
 /// [`PassivityError::MissingData`], [`PassivityError::TooFewSamples`],

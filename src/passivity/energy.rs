@@ -3,9 +3,9 @@
 //!
 //! # Sign convention
 //!
-//! A port is described by the force `f` [N] that the outside applies **to** the port and the
-//! velocity `v` [m/s] of the port along the same axis. The power `f v` [W] flowing **into** the
-//! port is positive; the observed energy `E_k` [J] is positive when the port has absorbed energy
+//! A port is described by the force `f` \[N\] that the outside applies **to** the port and the
+//! velocity `v` [m/s] of the port along the same axis. The power `f v` \[W\] flowing **into** the
+//! port is positive; the observed energy `E_k` \[J\] is positive when the port has absorbed energy
 //! and negative when it has put energy out. A passive port started at rest has `E_k >= 0` for
 //! every `k` (discrete form of eq. 9 and 10 with `rho = phi = 0` and `W(0) = 0`).
 //!
@@ -28,10 +28,10 @@ use super::error::{
     PassivityError, Result, check_equal_len, check_scalar, check_series, check_step,
 };
 
-/// Cumulative energy into the port, `E_k = T sum_{j=0..=k} f_j v_j` [J].
+/// Cumulative energy into the port, `E_k = T sum_{j=0..=k} f_j v_j` \[J\].
 ///
-/// `force` [N] is the force applied to the port, `velocity` [m/s] its velocity (same axis),
-/// `dt` [s] the sample time `T`. The result has one value per sample; `E_k` includes sample `k`.
+/// `force` \[N\] is the force applied to the port, `velocity` [m/s] its velocity (same axis),
+/// `dt` \[s\] the sample time `T`. The result has one value per sample; `E_k` includes sample `k`.
 ///
 /// # Errors
 /// [`PassivityError::MissingData`] for empty series, [`PassivityError::LengthMismatch`],
@@ -53,11 +53,11 @@ pub fn cumulative_energy(force: &[f64], velocity: &[f64], dt: f64) -> Result<Vec
 }
 
 /// Cumulative energy into the port with the force held over each sample:
-/// `E_k = sum_{j=0..=k} f_j (x_{j+1} - x_j)` [J].
+/// `E_k = sum_{j=0..=k} f_j (x_{j+1} - x_j)` \[J\].
 ///
-/// `force` [N] has `N` samples, `position` [m] has `N + 1`: `position[j]` is the port position at
-/// the start of sample `j` and `position[j + 1]` at its end. Exact work of a zero-order-held
-/// force, whatever happens between the sample instants.
+/// `force` \[N\] has `N` samples, `position` \[m\] has `N + 1`: `position[j]` is the port
+/// position at the start of sample `j` and `position[j + 1]` at its end. Exact work of a
+/// zero-order-held force, whatever happens between the sample instants.
 ///
 /// # Errors
 /// [`PassivityError::MissingData`], [`PassivityError::NonFinite`], and
@@ -86,7 +86,7 @@ pub fn cumulative_energy_held(force: &[f64], position: &[f64]) -> Result<Vec<f64
 }
 
 /// Input-output product `p_k = u_k y_k` per sample (paper section 3.6, the "environment energy
-/// plot"). With `u` a velocity [m/s] and `y` a force [N] it is a power [W]; in general it has
+/// plot"). With `u` a velocity [m/s] and `y` a force \[N\] it is a power \[W\]; in general it has
 /// the units of the supply rate of eq. 9.
 ///
 /// # Errors
@@ -99,7 +99,7 @@ pub fn input_output_product(u: &[f64], y: &[f64]) -> Result<Vec<f64>> {
     Ok(u.iter().zip(y).map(|(a, b)| a * b).collect())
 }
 
-/// The largest net energy [J] the port has put out at any time: `max(0, max_k (-E_k))`.
+/// The largest net energy \[J\] the port has put out at any time: `max(0, max_k (-E_k))`.
 ///
 /// `energy` is a cumulative energy series from [`cumulative_energy`] or
 /// [`cumulative_energy_held`] (energy into the port positive). Zero for a port that never gave
@@ -117,18 +117,18 @@ pub fn energy_generated(energy: &[f64]) -> Result<f64> {
 /// Same convention as [`cumulative_energy`]: `update(f, v)` adds `T f v`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PassivityObserver {
-    /// Sample time `T` [s].
+    /// Sample time `T` \[s\].
     dt: f64,
-    /// Energy into the port so far [J].
+    /// Energy into the port so far \[J\].
     energy: f64,
-    /// Largest net energy put out so far [J], >= 0.
+    /// Largest net energy put out so far \[J\], >= 0.
     generated: f64,
     /// Number of samples seen.
     samples: usize,
 }
 
 impl PassivityObserver {
-    /// A new observer at zero energy with sample time `dt` [s].
+    /// A new observer at zero energy with sample time `dt` \[s\].
     ///
     /// # Errors
     /// [`PassivityError::NonPositiveStep`] when `dt` is not finite and > 0.
@@ -142,8 +142,8 @@ impl PassivityObserver {
         })
     }
 
-    /// Add one sample: force on the port `f` [N] and its velocity `v` [m/s]. Returns the
-    /// energy into the port so far [J].
+    /// Add one sample: force on the port `f` \[N\] and its velocity `v` [m/s]. Returns the
+    /// energy into the port so far \[J\].
     ///
     /// # Errors
     /// [`PassivityError::NonFinite`] for a NaN or infinite sample (the state is unchanged).
@@ -156,12 +156,12 @@ impl PassivityObserver {
         Ok(self.energy)
     }
 
-    /// Energy into the port so far [J].
+    /// Energy into the port so far \[J\].
     pub fn energy(&self) -> f64 {
         self.energy
     }
 
-    /// Largest net energy the port has put out so far [J], floored at 0.
+    /// Largest net energy the port has put out so far \[J\], floored at 0.
     pub fn generated(&self) -> f64 {
         self.generated
     }
@@ -171,7 +171,7 @@ impl PassivityObserver {
         self.samples
     }
 
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub fn dt(&self) -> f64 {
         self.dt
     }

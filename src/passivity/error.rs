@@ -60,7 +60,7 @@ pub enum PassivityError {
     NonPositiveStep {
         /// Name of the step (dt, T).
         name: &'static str,
-        /// The value given [s].
+        /// The value given \[s\].
         value: f64,
     },
     /// A polynomial was given with no coefficients at all.
@@ -131,9 +131,9 @@ pub enum PassivityError {
     /// An environment closure returned a non-finite force.
     #[error("environment force is non-finite ({value}) at x = {x} m, v = {v} m/s, a = {a} m/s^2")]
     NonFiniteForce {
-        /// The force returned [N].
+        /// The force returned \[N\].
         value: f64,
-        /// Position where it was evaluated [m].
+        /// Position where it was evaluated \[m\].
         x: f64,
         /// Velocity where it was evaluated [m/s].
         v: f64,

@@ -3,15 +3,15 @@
 //!
 //! # Convention (notes, eq. 12)
 //!
-//! The environment closure returns `F(x, v)` [N], the force it puts on the device along `+x`
-//! at device position `x` [m] and velocity `v` [m/s]. The force with which it resists motion
+//! The environment closure returns `F(x, v)` \[N\], the force it puts on the device along `+x`
+//! at device position `x` \[m\] and velocity `v` [m/s]. The force with which it resists motion
 //! is `psi = -F`. Then, around the current state,
 //!
 //! * `sigma = d psi / dx` [N/m], the local stiffness (positive for a wall; negative in the van
 //!   der Waals pull near the surface, the physical snap-in instability);
 //! * `beta = -d psi / dv` [N s/m], the negative damping (positive when the environment
 //!   produces energy);
-//! * optionally `phi = d psi / da` [kg], the inertia, for a closure `F(x, v, a)`: positive for
+//! * optionally `phi = d psi / da` \[kg\], the inertia, for a closure `F(x, v, a)`: positive for
 //!   a rendered positive mass, whose sampled rendering needs dissipation (eq. 12's `2 phi / T`);
 //! * `alpha = sigma T / 2 + beta (+ 2 phi / T)` [N s/m] (eq. 12 and 15).
 //!
@@ -48,7 +48,8 @@ use super::error::{PassivityError, Result, check_scalar, check_step};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FiniteDifference {
-    /// Absolute position step [m]. Default: 1e-6 (1 % of the 0.1 mm feature length at the master).
+    /// Absolute position step \[m\]. Default: 1e-6 (1 % of the 0.1 mm feature length at the
+    /// master).
     pub dx_abs_m: f64,
     /// Absolute velocity step [m/s]. Default: 1e-4 (below operator speeds).
     pub dv_abs_m_per_s: f64,
@@ -102,11 +103,11 @@ pub struct MillerAlpha {
     pub sigma_n_per_m: f64,
     /// Negative damping `beta = -d psi / dv` [N s/m].
     pub beta_n_s_per_m: f64,
-    /// Inertia `phi = d psi / da` [kg]; 0 when not evaluated.
+    /// Inertia `phi = d psi / da` \[kg\]; 0 when not evaluated.
     pub phi_kg: f64,
     /// `alpha = sigma T / 2 + beta + 2 phi / T` [N s/m].
     pub alpha_n_s_per_m: f64,
-    /// Half-width of the position difference actually used [m].
+    /// Half-width of the position difference actually used \[m\].
     pub dx_m: f64,
     /// Half-width of the velocity difference actually used [m/s].
     pub dv_m_per_s: f64,
@@ -129,8 +130,8 @@ fn checked(value: f64, x: f64, v: f64, a: f64) -> Result<f64> {
 }
 
 /// Miller's `alpha = sigma T / 2 + beta` [N s/m] (eq. 15) for the environment `force(x, v)`
-/// (force on the device along `+x` [N]) around the state `(x, v)` ([m], [m/s]) with sample
-/// time `dt` [s].
+/// (force on the device along `+x` \[N\]) around the state `(x, v)` (\[m\], [m/s]) with sample
+/// time `dt` \[s\].
 ///
 /// # Errors
 /// [`PassivityError::NonFinite`] for a non-finite state, [`PassivityError::NonPositiveStep`],
@@ -147,7 +148,7 @@ pub fn alpha(
 }
 
 /// Miller's `alpha = sigma T / 2 + beta + 2 phi / T` [N s/m] (eq. 12) for an environment
-/// `force(x, v, a)` [N] that also depends on the acceleration `a` [m/s^2].
+/// `force(x, v, a)` \[N\] that also depends on the acceleration `a` [m/s^2].
 ///
 /// # Errors
 /// As [`alpha`].

@@ -40,9 +40,9 @@ use super::error::{PassivityError, Result, check_finite, check_scalar, check_ste
 pub enum Domain {
     /// Continuous time, variable `s` [1/s].
     Continuous,
-    /// Discrete time, variable `z`, sample time `dt` [s].
+    /// Discrete time, variable `z`, sample time `dt` \[s\].
     Discrete {
-        /// Sample time `T` [s].
+        /// Sample time `T` \[s\].
         dt: f64,
     },
 }
@@ -129,7 +129,7 @@ impl Tf {
         Self::build(num, den, Domain::Continuous)
     }
 
-    /// A discrete-time transfer function `num(z) / den(z)` with sample time `dt` [s],
+    /// A discrete-time transfer function `num(z) / den(z)` with sample time `dt` \[s\],
     /// coefficients in descending powers of `z`.
     ///
     /// # Errors
@@ -162,7 +162,7 @@ impl Tf {
     }
 
     /// Mass-damper seen from force to velocity, `1 / (m s + b)` [m/(N s)]: a body of mass `m`
-    /// [kg] with viscous damping `b` [N s/m]. OSP with `rho = b` when `b > 0`.
+    /// \[kg\] with viscous damping `b` [N s/m]. OSP with `rho = b` when `b > 0`.
     ///
     /// # Errors
     /// [`PassivityError::InvalidParameter`] unless `m > 0`; [`PassivityError::NonFinite`].
@@ -198,7 +198,7 @@ impl Tf {
     }
 
     /// Mass-spring-damper impedance from velocity to force, `(m s^2 + b s + k) / s`
-    /// (`m` [kg], `b` [N s/m], `k` [N/m]), e.g. a linear model of the operator's arm. ISP with
+    /// (`m` \[kg\], `b` [N s/m], `k` [N/m]), e.g. a linear model of the operator's arm. ISP with
     /// `phi = b`.
     ///
     /// # Errors
@@ -560,6 +560,9 @@ impl Tf {
                 hi = wn;
             }
         }
+        // Keep the grid finite for absurdly scaled blocks: at most 60 decades.
+        hi = hi.min(1e300);
+        lo = lo.max(hi * 1e-60);
         let decades = (hi / lo).log10();
         let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(2);
         let mut grid: Vec<f64> = (0..=n)
@@ -580,7 +583,7 @@ impl Tf {
         grid
     }
 
-    /// Zero-order-hold discretisation with sample time `dt` [s]: the exact sampled response of
+    /// Zero-order-hold discretisation with sample time `dt` \[s\]: the exact sampled response of
     /// the continuous block to an input held constant over each sample,
     /// `G(z) = (1 - z^-1) Z{G(s) / s}`. Computed from the controllable canonical state space
     /// with the matrix exponential of `[[A, B], [0, 0]] dt`; the poles map as `z = exp(p dt)`.
@@ -622,12 +625,14 @@ impl Tf {
             m[(n - 1, j)] = -a[n - j];
         }
         m[(n - 1, n)] = 1.0;
-        let e = (m * dt).exp();
+        let mdt = m * dt;
+        check_finite("zoh state matrix", mdt.as_slice())?;
+        let e = mdt.exp();
+        check_finite("zoh matrix exponential", e.as_slice())?;
         let phi = e.view((0, 0), (n, n)).into_owned();
         let gamma = e.view((0, n), (n, 1)).into_owned();
         // C_j = b[n - j] - d a[n - j] (coefficient of s^j in the strictly proper part).
         let c = DMatrix::from_fn(1, n, |_, j| b[n - j] - d * a[n - j]);
-        check_finite("zoh state matrix", phi.as_slice())?;
         let cp_phi = poly_from_roots(&eigenvalues(&phi)?);
         let cp_closed = poly_from_roots(&eigenvalues(&(&phi - &gamma * &c))?);
         // num = det(zI - Phi + Gamma C) + (D - 1) det(zI - Phi).
@@ -722,6 +727,9 @@ fn roots(p: &[f64]) -> Result<Vec<Complex<f64>>> {
     }
     for i in 1..n {
         m[(i, i - 1)] = 1.0;
+    }
+    if m.iter().any(|c| !c.is_finite()) {
+        return Err(PassivityError::RootsDidNotConverge { degree: n });
     }
     balance(&mut m);
     out.extend(eigenvalues(&m)?);
