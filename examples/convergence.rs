@@ -182,6 +182,29 @@ fn main() {
         s10,
     );
 
+    // the whole default run (loop, operator, encoder) against the same run 10x finer
+    let s0 = Scenario::default();
+    let mut s10 = s0;
+    s10.sampling.coarse_substep_s /= 10.0;
+    s10.sampling.max_substep_s /= 10.0;
+    s10.sampling.stiffness_tolerance_n_per_m /= 10.0;
+    s10.sampling.stiffness_grid_n_per_m /= 10.0;
+    let t0 = Instant::now();
+    let a = nanotele::sim::run_indentation(&s0);
+    let ta = t0.elapsed().as_secs_f64();
+    let b = nanotele::sim::run_indentation(&s10);
+    let fa: Vec<f64> = a.rows.iter().map(|r| r.tip_force_n).collect();
+    let fb: Vec<f64> = b.rows.iter().map(|r| r.tip_force_n).collect();
+    let pk = fb.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+    compare(
+        "default 3 s run vs the same run 10x finer",
+        &fa,
+        &fb,
+        pk,
+        ta,
+        0,
+    );
+
     // RK4 at 1 ns against the reference over the snap-in window
     let mut a = slave(all_fine(2.5e-9));
     let mut b = slave(all_fine(2.5e-9));

@@ -13,8 +13,8 @@
 //!
 //! Conventions (notes, "Units and signs"): SI units; positive position toward the sample; an
 //! environment puts the force `F` on the device along `+x`, and `psi = -F` is the force with
-//! which it resists motion. Energy flowing into a port is positive. See `README-passivity.md`
-//! beside this file.
+//! which it resists motion. Energy flowing into a port is positive. See the section
+//! "Passivity toolkit" of `docs/model.md`.
 
 pub mod data;
 pub mod energy;
