@@ -184,7 +184,7 @@ fn main() {
 
     // the whole default run (loop, operator, encoder) against the same run 10x finer
     let s0 = Scenario::default();
-    let mut s10 = s0;
+    let mut s10 = s0.clone();
     s10.sampling.coarse_substep_s /= 10.0;
     s10.sampling.max_substep_s /= 10.0;
     s10.sampling.stiffness_tolerance_n_per_m /= 10.0;

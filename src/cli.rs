@@ -39,9 +39,35 @@ enum Command {
     Run {
         #[command(flatten)]
         scenario: ScenarioArgs,
+        /// Environment (overrides `environment.kind`).
+        #[arg(long, value_enum)]
+        environment: Option<nanotele::scenario::EnvironmentKind>,
+        /// Injected damping of the local controller (overrides `damping.mode`).
+        #[arg(long, value_enum)]
+        damping: Option<nanotele::control::damping::DampingMode>,
         /// Output folder.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
+    },
+    /// Passivity indices (OSP rho, ISP phi) of an input/output record (eq. 10).
+    #[command(
+        after_help = "Example:\n  nanotele passivity out/run/timeseries.csv --input master_velocity_m_per_s --output rendered_force_n\n\nPrints the largest rho and phi for which eq. 10 holds with a storage that starts at zero."
+    )]
+    Passivity {
+        /// CSV file with a header row.
+        file: PathBuf,
+        /// Column of the input u.
+        #[arg(long)]
+        input: String,
+        /// Column of the output y.
+        #[arg(long)]
+        output: String,
+        /// Sample step [s]; default: from a `time_s` column.
+        #[arg(long)]
+        dt: Option<f64>,
+        /// Bound on the storage at the start of the record [J].
+        #[arg(long, default_value_t = 0.0)]
+        initial_storage: f64,
     },
     /// Quasi-static force-distance curve of the tip (Fig. 3), approach and retract.
     #[command(
@@ -95,23 +121,44 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// The kebab-case name clap gives a value.
+fn kebab(v: &impl clap::ValueEnum) -> String {
+    v.to_possible_value()
+        .map(|p| p.get_name().to_string())
+        .unwrap_or_default()
+}
+
 fn dispatch(cli: Cli) -> Result<(), Failure> {
     match cli.command {
-        Command::Run { scenario, out } => {
-            let s = load(&scenario)?;
-            let run = nanotele::sim::run_indentation(&s);
+        Command::Run {
+            scenario,
+            environment,
+            damping,
+            out,
+        } => {
+            let mut args = scenario;
+            if let Some(e) = environment {
+                args.set.push(format!("environment.kind={}", kebab(&e)));
+            }
+            if let Some(d) = damping {
+                args.set.push(format!("damping.mode={}", kebab(&d)));
+            }
+            let s = load(&args)?;
+            let run = nanotele::sim::run(&s).map_err(bad_input)?;
             nanotele::report::write_run(&out, &run, &s)
                 .context("writing outputs")
                 .map_err(failed)?;
             let sm = &run.summary;
             println!(
-                "{} samples, max penetration {:.3} nm, tip force {:.2} .. {:.2} nN, max device force {:.3} N, energy into device {:.3e} J -> {}",
+                "{} samples, {}, max penetration {:.3} nm, max device force {:.3} N, energy generated {:.3e} J, alpha max {:.4} N s/m, b* max {:.4} N s/m, injection dissipated {:.3e} J -> {}",
                 sm.samples,
+                if sm.stable { "stable" } else { "UNSTABLE" },
                 sm.max_penetration_m * 1e9,
-                sm.min_tip_force_n * 1e9,
-                sm.max_tip_force_n * 1e9,
                 sm.max_device_force_n,
-                sm.device_energy_in_j,
+                sm.energy_generated_j,
+                sm.alpha_max,
+                sm.injected_damping_max,
+                sm.dissipated_by_injection_j,
                 out.display()
             );
             if let Some(f) = &sm.failure {
@@ -119,6 +166,24 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     "{f} (outputs up to there written, marked incomplete)"
                 )));
             }
+            Ok(())
+        }
+        Command::Passivity {
+            file,
+            input,
+            output,
+            dt,
+            initial_storage,
+        } => {
+            let r = nanotele::passivity::record::indices_from_csv(
+                &file,
+                &input,
+                &output,
+                dt,
+                initial_storage,
+            )
+            .map_err(bad_input)?;
+            println!("{r}");
             Ok(())
         }
         Command::ForceCurve {

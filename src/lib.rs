@@ -4,6 +4,7 @@
 //! type, the sampled loop wires them, and the design procedure (Fig. 9) is a pipeline of
 //! commands. See `docs/architecture.md` for the layers and `docs/model.md` for the equations.
 
+pub mod control;
 pub mod environment;
 pub mod experiment;
 pub mod integrate;

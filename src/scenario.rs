@@ -249,6 +249,9 @@ pub struct OperatorParams {
     /// Grip stiffness k_h [N/m]. Our default 200 N/m, at the low end of the 200-800 N/m
     /// reported for relaxed hand and arm endpoint stiffness (Tsuji et al. 1995).
     pub stiffness_n_per_m: f64,
+    /// Constant push the hand adds toward the sample [N]. Our default 0; with mass, damping
+    /// and stiffness 0 it replaces the operator by a constant force (Miller's wall analysis).
+    pub push_n: f64,
 }
 
 impl Default for OperatorParams {
@@ -257,16 +260,30 @@ impl Default for OperatorParams {
             mass_kg: 0.2,
             damping_n_s_per_m: 5.0,
             stiffness_n_per_m: 200.0,
+            push_n: 0.0,
         }
     }
+}
+
+/// What the operator does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TaskKind {
+    /// Approach, indent to the target depth, dwell, retract, hold.
+    Indentation,
+    /// Keep the intent at the start position (with `operator.push_n`, a constant push).
+    Hold,
 }
 
 /// The indentation task performed by the operator (approach, indent, dwell, retract, hold).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaskParams {
+    /// indentation | hold. Our default indentation (the paper's task).
+    pub kind: TaskKind,
     /// Target penetration depth [m]; the operator stops indenting when the displayed depth
-    /// a0 - h reaches it. Our default 2.5 nm (the paper's K_s reference; it reports 2.7 nm).
+    /// a0 - h reaches it (for a wall or a curve: the device position past the surface). Our
+    /// default 2.5 nm (the paper's K_s reference; it reports 2.7 nm).
     pub target_depth_m: f64,
     /// Intended hand speed toward the sample before contact [m/s]. Our default 25 mm/s, which
     /// puts the snap-in near 0.6 s as in the paper's Fig. 11-13.
@@ -288,6 +305,7 @@ pub struct TaskParams {
 impl Default for TaskParams {
     fn default() -> Self {
         Self {
+            kind: TaskKind::Indentation,
             target_depth_m: 2.5e-9,
             approach_speed_m_per_s: 0.025,
             indent_speed_m_per_s: 0.025,
@@ -344,8 +362,175 @@ impl Default for SamplingParams {
     }
 }
 
+/// Which environment the device touches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum EnvironmentKind {
+    /// The augmented AFM environment (eq. 1-8).
+    Afm,
+    /// A linear virtual wall (section `[wall]`).
+    Wall,
+    /// A tabulated force-position curve from a CSV file (section `[curve]`).
+    Curve,
+}
+
+/// The environment selection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvironmentParams {
+    /// Which environment. Default: the AFM chain of the paper.
+    pub kind: EnvironmentKind,
+}
+
+impl Default for EnvironmentParams {
+    fn default() -> Self {
+        Self {
+            kind: EnvironmentKind::Afm,
+        }
+    }
+}
+
+/// Linear virtual wall: inside (x > x_w) the force on the device is -K (x - x_w) - B v, with v
+/// the loop's velocity estimate (backward difference by default); zero outside.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallParams {
+    /// Wall stiffness K [N/m]. Our default 150 N/m, about what the AFM chain renders at the
+    /// device in contact with the paper's gains.
+    pub stiffness_n_per_m: f64,
+    /// Wall damping B [N s/m]; negative values make an active wall. Our default 0.
+    pub damping_n_s_per_m: f64,
+    /// Wall position x_w [m]. Our default 16.1 mm, where the AFM default task snaps in.
+    pub position_m: f64,
+}
+
+impl Default for WallParams {
+    fn default() -> Self {
+        Self {
+            stiffness_n_per_m: 150.0,
+            damping_n_s_per_m: 0.0,
+            position_m: 0.0161,
+        }
+    }
+}
+
+/// Tabulated force-position curve: force on the device along +x [N] against device position
+/// [m], linearly interpolated, held constant beyond the ends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CurveParams {
+    /// CSV file with a header row. Required when `environment.kind = "curve"`.
+    pub file: String,
+    /// Column of device positions [m], strictly increasing.
+    pub position_column: String,
+    /// Column of forces on the device [N].
+    pub force_column: String,
+}
+
+impl Default for CurveParams {
+    fn default() -> Self {
+        Self {
+            file: String::new(),
+            position_column: "position_m".into(),
+            force_column: "force_n".into(),
+        }
+    }
+}
+
+/// The local controller's injected damping (section 4.2.3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DampingParams {
+    /// none | fixed | adaptive. Our default none (the paper's loop without the controller).
+    pub mode: crate::control::damping::DampingMode,
+    /// Injected damping in `fixed` mode [N s/m]. Our default 0.1 N s/m (above the largest
+    /// alpha of the default task, about 0.08 N s/m).
+    pub fixed_n_s_per_m: f64,
+    /// Margin added to the deficit alpha - delta_available, as a fraction of alpha [-]: where
+    /// damping is injected, the total dissipation is (1 + margin) alpha. Our default 0.1 (the
+    /// wall tests show a 10 % excess over alpha decays reliably).
+    pub margin_fraction: f64,
+    /// Largest damping the controller injects [N s/m]. Our default 5 N s/m, the order of the
+    /// largest damping desktop devices render stably at 1 kHz.
+    pub max_n_s_per_m: f64,
+    /// Conservative lower bound of the operator's damping counted as available dissipation
+    /// [N s/m]. Our default 0: only the device's own damping b_m is counted.
+    pub operator_lower_bound_n_s_per_m: f64,
+}
+
+impl Default for DampingParams {
+    fn default() -> Self {
+        Self {
+            mode: crate::control::damping::DampingMode::None,
+            fixed_n_s_per_m: 0.1,
+            margin_fraction: 0.1,
+            max_n_s_per_m: 5.0,
+            operator_lower_bound_n_s_per_m: 0.0,
+        }
+    }
+}
+
+/// The virtual coupling (section 4.2.2): a spring K_vc = 2 delta / T with zero damping between
+/// the device and the environment's input, delta = b_m + the counted operator damping.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CouplingParams {
+    /// Whether the coupling is in the loop. Our default false: with delta = 0.01 N s/m,
+    /// K_vc = 20 N/m would hide most of the surface (see docs/model.md).
+    pub enabled: bool,
+    /// Iterations of the bounded proxy solve per sample. Our default 40.
+    pub max_iterations: u32,
+}
+
+impl Default for CouplingParams {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            max_iterations: 40,
+        }
+    }
+}
+
+/// Velocity estimation from the encoder.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VelocityParams {
+    /// Method. Our default backward-difference (the classic haptic estimate).
+    pub method: crate::control::velocity::VelocityMethod,
+}
+
+impl Default for VelocityParams {
+    fn default() -> Self {
+        Self {
+            method: crate::control::velocity::VelocityMethod::BackwardDifference,
+        }
+    }
+}
+
+/// The documented stability criterion of a run (see docs/model.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StabilityParams {
+    /// Largest net energy the environment may put out [J]. Our default 0.05 J, about ten
+    /// times the work the operator does on the sample in the default task.
+    pub energy_bound_j: f64,
+    /// RMS of the device velocity about its 20 ms moving average, in the last 100 ms window
+    /// of the run, above which an oscillation that has not decayed to half its early size
+    /// counts as sustained [m/s]. Our default 2 mm/s.
+    pub oscillation_threshold_m_per_s: f64,
+}
+
+impl Default for StabilityParams {
+    fn default() -> Self {
+        Self {
+            energy_bound_j: 0.05,
+            oscillation_threshold_m_per_s: 2e-3,
+        }
+    }
+}
+
 /// A whole scenario: one section per block.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
     /// AFM cantilever (eq. 1).
@@ -368,6 +553,20 @@ pub struct Scenario {
     pub task: TaskParams,
     /// Sampling and integration.
     pub sampling: SamplingParams,
+    /// Environment selection.
+    pub environment: EnvironmentParams,
+    /// Linear wall parameters.
+    pub wall: WallParams,
+    /// Tabulated curve parameters.
+    pub curve: CurveParams,
+    /// Velocity estimation.
+    pub velocity: VelocityParams,
+    /// Local controller (injected damping).
+    pub damping: DampingParams,
+    /// Virtual coupling.
+    pub coupling: CouplingParams,
+    /// Stability criterion.
+    pub stability: StabilityParams,
 }
 
 /// A range check for one parameter.
@@ -579,7 +778,7 @@ impl Scenario {
             NonNegative,
         )?;
         let k = &self.task;
-        check("task.target_depth_m", k.target_depth_m, Between(0.0, 1e-6))?;
+        check("task.target_depth_m", k.target_depth_m, Between(0.0, 1.0))?;
         check(
             "task.approach_speed_m_per_s",
             k.approach_speed_m_per_s,
@@ -626,7 +825,45 @@ impl Scenario {
         )?;
         check("sampling.fine_zone_m", p.fine_zone_m, NonNegative)?;
         check("sampling.far_field_m", p.far_field_m, NonNegative)?;
-        let _ = Any;
+        check("operator.push_n", o.push_n, Between(-100.0, 100.0))?;
+        let w = &self.wall;
+        check("wall.stiffness_n_per_m", w.stiffness_n_per_m, NonNegative)?;
+        check("wall.damping_n_s_per_m", w.damping_n_s_per_m, Any)?;
+        check("wall.position_m", w.position_m, Between(-1.0, 1.0))?;
+        if self.environment.kind == EnvironmentKind::Curve && self.curve.file.is_empty() {
+            return Err(ScenarioError::OutOfRange {
+                key: "curve.file".into(),
+                value: "\"\"".into(),
+                allowed: "the path of a CSV file when environment.kind = \"curve\"".into(),
+            });
+        }
+        let d = &self.damping;
+        check("damping.fixed_n_s_per_m", d.fixed_n_s_per_m, NonNegative)?;
+        check(
+            "damping.margin_fraction",
+            d.margin_fraction,
+            Between(0.0, 10.0),
+        )?;
+        check("damping.max_n_s_per_m", d.max_n_s_per_m, NonNegative)?;
+        check(
+            "damping.operator_lower_bound_n_s_per_m",
+            d.operator_lower_bound_n_s_per_m,
+            Between(0.0, o.damping_n_s_per_m),
+        )?;
+        if self.coupling.max_iterations == 0 || self.coupling.max_iterations > 1000 {
+            return Err(ScenarioError::OutOfRange {
+                key: "coupling.max_iterations".into(),
+                value: self.coupling.max_iterations.to_string(),
+                allowed: "an integer in [1, 1000]".into(),
+            });
+        }
+        let st = &self.stability;
+        check("stability.energy_bound_j", st.energy_bound_j, Positive)?;
+        check(
+            "stability.oscillation_threshold_m_per_s",
+            st.oscillation_threshold_m_per_s,
+            Positive,
+        )?;
         Ok(())
     }
 

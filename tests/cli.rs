@@ -211,3 +211,184 @@ fn force_curve_writes_both_branches() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn passivity_command_on_records() {
+    let dir = tmp("passivity");
+    // a damper y = 2 u sampled at 1 kHz: ISP phi = 2, OSP rho = 1/2
+    let mut text = String::from("time_s,u,y,bad\n");
+    for k in 0..500 {
+        let u = (k as f64 * 0.05).sin() + 0.3 * (k as f64 * 0.31).cos();
+        text += &format!("{},{u},{},1\n", k as f64 * 1e-3, 2.0 * u);
+    }
+    let good = dir.join("good.csv");
+    std::fs::write(&good, &text).unwrap();
+    let o = nanotele(&[
+        "passivity",
+        good.to_str().unwrap(),
+        "--input",
+        "u",
+        "--output",
+        "y",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("ISP phi = 2.000000e0") && out.contains("OSP rho = 5.000000e-1"),
+        "{out}"
+    );
+
+    let none = dir.join("none");
+    let cases: Vec<(String, Vec<&str>, Vec<&str>)> = vec![
+        (
+            text.clone(),
+            vec!["--input", "u", "--output", "nosuch"],
+            vec!["nosuch", "columns"],
+        ),
+        (
+            "time_s,u,y\n0,1,NaN\n0.001,1,1\n".into(),
+            vec!["--input", "u", "--output", "y"],
+            vec!["row 1", "y", "NaN"],
+        ),
+        (
+            "time_s,u,y\n0,1,1\n".into(),
+            vec!["--input", "u", "--output", "y"],
+            vec!["1 data rows"],
+        ),
+        (
+            "time_s,u,y\n0,1,1\n0.001,1\n".into(),
+            vec!["--input", "u", "--output", "y"],
+            vec!["record"],
+        ),
+        (
+            text.clone(),
+            vec!["--input", "u", "--output", "y", "--dt", "0"],
+            vec!["--dt 0", "> 0"],
+        ),
+        (
+            text.clone(),
+            vec!["--input", "u", "--output", "y", "--dt=-1e-3"],
+            vec!["--dt -0.001"],
+        ),
+    ];
+    for (i, (content, args, needles)) in cases.iter().enumerate() {
+        let f = dir.join(format!("case{i}.csv"));
+        std::fs::write(&f, content).unwrap();
+        let mut a = vec!["passivity", f.to_str().unwrap()];
+        a.extend(args.iter());
+        let o = nanotele(&a);
+        assert_bad_input(&o, needles, &none);
+    }
+}
+
+#[test]
+fn environments_and_damping_modes() {
+    let dir = tmp("envs");
+    let out = dir.join("out");
+    let outs = out.to_str().unwrap();
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "wall",
+        "--damping",
+        "adaptive",
+        "--out",
+        outs,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // wall K = 150 N/m at T = 1 ms: alpha = K T / 2 = 0.075 N s/m
+    assert!(
+        (s["alpha_max"].as_f64().unwrap() - 0.075).abs() < 1e-9,
+        "{}",
+        s["alpha_max"]
+    );
+    assert!(s["injected_damping_max"].as_f64().unwrap() > 0.0);
+    for key in [
+        "energy_generated_j",
+        "injected_damping_mean",
+        "dissipated_by_injection_j",
+    ] {
+        assert!(s[key].is_number(), "{key}");
+    }
+    assert!(s["stable"].is_boolean());
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "alpha_n_s_per_m",
+        "injected_damping_n_s_per_m",
+        "environment_port_energy_j",
+        "operator_port_energy_j",
+    ] {
+        assert!(header.contains(col), "{col}");
+    }
+    // a tabulated curve: a 200 N/m wall at 10 mm as a table
+    let curve = dir.join("curve.csv");
+    std::fs::write(&curve, "position_m,force_n\n0.0,0.0\n0.01,0.0\n0.05,-8.0\n").unwrap();
+    let quoted = format!("curve.file=\"{}\"", curve.display());
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "curve",
+        "--set",
+        &quoted,
+        "--set",
+        "task.target_depth_m=1e-3",
+        "--out",
+        outs,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        (s["alpha_max"].as_f64().unwrap() - 0.1).abs() < 1e-6,
+        "{}",
+        s["alpha_max"]
+    );
+
+    let bad = dir.join("bad");
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "moon",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("moon"));
+    let o = nanotele(&["run", "--damping", "lots", "--out", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "curve",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_bad_input(&o, &["curve.file"], &bad);
+    let missing = "curve.file=\"/nonexistent/curve.csv\"";
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "curve",
+        "--set",
+        missing,
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_bad_input(&o, &["/nonexistent/curve.csv"], &bad);
+    let unsorted = dir.join("unsorted.csv");
+    std::fs::write(&unsorted, "position_m,force_n\n0.0,0.0\n0.0,1.0\n").unwrap();
+    let set = format!("curve.file=\"{}\"", unsorted.display());
+    let o = nanotele(&[
+        "run",
+        "--environment",
+        "curve",
+        "--set",
+        &set,
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_bad_input(&o, &["increase"], &bad);
+}

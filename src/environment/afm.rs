@@ -59,11 +59,24 @@ impl Environment for AfmEnvironment {
         self.last = self.slave.advance(self.command).map_err(|b| EnvironmentError {
             block: b.to_string(),
             detail: format!(
-                "slave state (x_s, x_s', xi, xi') = ({:.3e} m, {:.3e} m/s, {:.3e} m, {:.3e} m/s)",
-                self.slave.state[0], self.slave.state[1], self.slave.state[2], self.slave.state[3]
+                "slave state (x_s, x_s', xi, xi') = ({:.3e} m, {:.3e} m/s, {:.3e} m, {:.3e} m/s), penetration {:.3e} m (bounds: positions 1e-5 m, penetration the tip radius)",
+                self.slave.state[0],
+                self.slave.state[1],
+                self.slave.state[2],
+                self.slave.state[3],
+                self.slave.law_contact_separation() - self.slave.separation()
             ),
         })?;
         Ok(self.modification.rendered(self.last.tip_force))
+    }
+
+    /// The quasi-static response: the rendered force of the slave's static equilibrium under
+    /// command alpha_p x on the current branch. The slave's dynamics (stage ringing, bounces)
+    /// are not seen by this probe, and the force does not depend on v (beta = 0): a memoryless
+    /// psi(x, v) of the augmented environment is what the paper's network learns (issue 5).
+    fn probe(&self, x: f64, _v: f64) -> f64 {
+        self.modification
+            .rendered(self.slave.static_tip_force(self.position_scaling * x))
     }
 
     fn penetration(&self) -> f64 {

@@ -4,7 +4,9 @@
 //! trait, so the passivity analysis (Miller's alpha) works for every environment.
 
 pub mod afm;
+pub mod curve;
 pub mod force_modification;
+pub mod wall;
 
 /// An environment failed: its state left physical bounds.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -36,12 +38,33 @@ pub struct EnvironmentRecord {
     pub contact_changes: u32,
 }
 
+impl EnvironmentRecord {
+    /// A record with only the command and the tip-surface distance (for environments without
+    /// a slave side).
+    pub fn empty(command: f64, distance: f64) -> Self {
+        Self {
+            command_m: command,
+            slave_position_m: f64::NAN,
+            deflection_m: f64::NAN,
+            tip_surface_distance_m: distance,
+            tip_force_n: f64::NAN,
+            tip_force_range_n: (f64::NAN, f64::NAN),
+            contact_changes: 0,
+        }
+    }
+}
+
 /// A sampled environment seen from the device port.
 pub trait Environment {
     /// Advance one sample. `x` is the device position as measured [m], `v` its velocity
     /// estimate [m/s]. Returns the force on the device along +x [N] (held until the next
     /// sample).
     fn step(&mut self, x: f64, v: f64) -> Result<f64, EnvironmentError>;
+
+    /// The force [N] that `step` would render for input (x, v) from the current state,
+    /// without changing it: the environment function psi(x, v) = -probe(x, v) of Miller's
+    /// analysis (eq. 12, 14), probed by finite differences at every sample.
+    fn probe(&self, x: f64, v: f64) -> f64;
 
     /// Penetration depth the operator sees [m]: positive in contact.
     fn penetration(&self) -> f64;

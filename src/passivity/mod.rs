@@ -21,6 +21,7 @@ pub mod energy;
 pub mod error;
 pub mod lemmas;
 pub mod miller;
+pub mod record;
 pub mod tf;
 
 pub use error::{PassivityError, Result};

@@ -31,6 +31,9 @@ pub enum SlaveBlock {
     Stage,
     /// The cantilever deflection or its rate.
     Cantilever,
+    /// The tip-sample contact: penetration beyond the tip radius, where the DMT model (a
+    /// sphere on a half-space) no longer holds.
+    TipSample,
 }
 
 impl std::fmt::Display for SlaveBlock {
@@ -38,6 +41,7 @@ impl std::fmt::Display for SlaveBlock {
         f.write_str(match self {
             SlaveBlock::Stage => "piezo stage",
             SlaveBlock::Cantilever => "cantilever",
+            SlaveBlock::TipSample => "tip-sample contact",
         })
     }
 }
@@ -83,6 +87,7 @@ pub struct SlaveSide<L: TipSampleForce = Dmt> {
     whole: Discretisation<4, 2>,
     table: StiffnessTable,
     settings: Integration,
+    max_penetration: f64,
 }
 
 /// Integration settings of the slave side (see [`crate::scenario::SamplingParams`]).
@@ -175,20 +180,23 @@ impl StiffnessTable {
 }
 
 impl SlaveSide<Dmt> {
-    /// Build from a scenario, at rest (x_s = 0, xi at its static deflection).
+    /// Build from a scenario, at rest (x_s = 0, xi at its static deflection). A penetration
+    /// beyond the tip radius stops the run (the DMT sphere-on-half-space model ends there).
     pub fn from_scenario(s: &Scenario) -> Self {
         let stage = Stage::new(&s.stage, &s.slave_controller);
         let cantilever = Cantilever::new(&s.cantilever);
         let law = Dmt::new(&s.tip_sample);
         let meniscus = Meniscus::new(&s.tip_sample);
-        Self::new(
+        let mut side = Self::new(
             stage,
             cantilever,
             law,
             meniscus,
             s.tip_sample.initial_gap_m,
             Integration::from_scenario(s),
-        )
+        );
+        side.max_penetration = s.tip_sample.tip_radius_m;
+        side
     }
 }
 
@@ -220,6 +228,7 @@ impl<L: TipSampleForce> SlaveSide<L> {
             whole: Discretisation::new(&a, &b, t),
             table: StiffnessTable::new(a, b, h_coarse, settings.stiffness_grid),
             settings,
+            max_penetration: f64::INFINITY,
         };
         // start at rest in static equilibrium of the cantilever with the far-field force
         s.settle(0.0);
@@ -238,6 +247,46 @@ impl<L: TipSampleForce> SlaveSide<L> {
             xi = -f / self.cantilever.stiffness;
         }
         self.state = Vector4::new(x_s, 0.0, xi, 0.0);
+    }
+
+    /// Tip force [N] of the static equilibrium under command `u` [m] on the branch of the
+    /// current state: Newton on h - g0 + (K u - F)/(K + k_p) - F/k_c = 0 from the current
+    /// separation, at most 30 iterations. Where that branch has no equilibrium (the unstable
+    /// run-up to the snap-in) it returns the current force, so the local stiffness reads 0.
+    pub fn static_tip_force(&self, u: f64) -> f64 {
+        let fm = self.meniscus.force();
+        let ks = self.stage.gain + self.stage.stiffness;
+        let kc = self.cantilever.stiffness;
+        let g = |h: f64| {
+            let f = self.law.force(h) + fm;
+            h - self.gap + (self.stage.gain * u - f) / ks - f / kc
+        };
+        let h_now = self.separation();
+        let mut h = h_now;
+        for _ in 0..30 {
+            let dg = 1.0 - self.law.gradient(h) * (1.0 / ks + 1.0 / kc);
+            if dg <= 0.0 || !dg.is_finite() {
+                break;
+            }
+            let step = g(h) / dg;
+            // keep Newton on the branch: no step across the contact edge in one go
+            let a0 = self.law.contact_separation();
+            let next = h - step;
+            let next = if (h > a0) != (next > a0) {
+                0.5 * (h + a0)
+            } else {
+                next
+            };
+            if (next - h).abs() < 1e-18 {
+                return self.law.force(next) + fm;
+            }
+            h = next;
+        }
+        if g(h).abs() < 1e-15 {
+            self.law.force(h) + fm
+        } else {
+            self.law.force(h_now) + fm
+        }
     }
 
     /// Linear model z' = A z + B u, u = (commanded position alpha_p x_m [m], tip force F_e [N]).
@@ -385,7 +434,24 @@ impl<L: TipSampleForce> SlaveSide<L> {
         let h0 = self.separation_of(&z0);
         let g_local = self.law.gradient(h0);
         let formed = self.meniscus.formed;
-        let zone = h0 > a0 && h0 - a0 < self.settings.fine_zone;
+        // The cantilever's ringing about its local equilibrium (amplitude of the linearised
+        // tip mode): a coarse step is only taken when that excursion cannot reach the contact
+        // edge (out of contact: the fine zone) within the step, since the step's ends alone
+        // would not see a bounce of the 150-325 kHz mode inside it.
+        let kc = self.cantilever.stiffness;
+        let k_eff = kc - g_local;
+        let excursion = if k_eff > 0.0 {
+            let dxi = (kc * z0[2] + self.law.force(h0) + self.meniscus.force()) / k_eff;
+            (dxi * dxi + z0[3] * z0[3] * self.cantilever.mass / k_eff).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let room = if h0 > a0 {
+            h0 - a0 - self.settings.fine_zone
+        } else {
+            a0 - h0
+        };
+        let zone = excursion >= room;
         if let (false, Some((i, g))) = (zone, self.table.index(g_local)) {
             let d = self.table.get(i, g);
             let fm = self.meniscus.force();
@@ -477,6 +543,9 @@ impl<L: TipSampleForce> SlaveSide<L> {
         }
         if !ok(z[2], POSITION_BOUND_M) || !ok(z[3], vb) {
             return Err(SlaveBlock::Cantilever);
+        }
+        if self.law.contact_separation() - self.separation() > self.max_penetration {
+            return Err(SlaveBlock::TipSample);
         }
         Ok(())
     }

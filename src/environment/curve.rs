@@ -1,0 +1,182 @@
+//! A tabulated force-position environment: force on the device along +x [N] against device
+//! position [m] from a CSV file, linearly interpolated, constant beyond the ends. Memoryless,
+//! so Miller's alpha is its local stiffness times T / 2.
+
+use super::{Environment, EnvironmentError, EnvironmentRecord};
+use crate::scenario::CurveParams;
+
+/// Errors in reading a curve file.
+#[derive(Debug, thiserror::Error)]
+pub enum CurveError {
+    /// The file could not be read.
+    #[error("cannot read curve file {path}: {detail}")]
+    Read {
+        /// Path.
+        path: String,
+        /// What failed.
+        detail: String,
+    },
+    /// A column is missing.
+    #[error("curve file {path}: no column `{column}` (columns: {available})")]
+    MissingColumn {
+        /// Path.
+        path: String,
+        /// Missing column.
+        column: String,
+        /// Columns present.
+        available: String,
+    },
+    /// A value is not a finite number, or positions do not increase.
+    #[error("curve file {path}, row {row}: {detail}")]
+    BadRow {
+        /// Path.
+        path: String,
+        /// 1-based data row.
+        row: usize,
+        /// What is wrong.
+        detail: String,
+    },
+    /// Fewer than two rows.
+    #[error("curve file {path}: {rows} data rows, at least 2 needed")]
+    TooShort {
+        /// Path.
+        path: String,
+        /// Rows found.
+        rows: usize,
+    },
+}
+
+/// The tabulated curve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveEnvironment {
+    x: Vec<f64>,
+    f: Vec<f64>,
+    last_x: f64,
+    /// Position where the force first becomes negative (repulsive), used as the "surface"
+    /// for the penetration the operator sees.
+    surface: f64,
+}
+
+impl CurveEnvironment {
+    /// Build from points (x strictly increasing, at least two).
+    pub fn from_points(x: Vec<f64>, f: Vec<f64>) -> Self {
+        let surface = x
+            .iter()
+            .zip(&f)
+            .find(|(_, f)| **f < 0.0)
+            .map_or(f64::INFINITY, |(x, _)| *x);
+        Self {
+            x,
+            f,
+            last_x: f64::NEG_INFINITY,
+            surface,
+        }
+    }
+
+    /// Read the scenario's `[curve]` file.
+    pub fn from_params(p: &CurveParams) -> Result<Self, CurveError> {
+        let path = p.file.clone();
+        let read = |detail: String| CurveError::Read {
+            path: path.clone(),
+            detail,
+        };
+        let mut r = csv::Reader::from_path(&p.file).map_err(|e| read(e.to_string()))?;
+        let headers = r.headers().map_err(|e| read(e.to_string()))?.clone();
+        let col = |name: &str| {
+            headers
+                .iter()
+                .position(|h| h.trim() == name)
+                .ok_or_else(|| CurveError::MissingColumn {
+                    path: path.clone(),
+                    column: name.into(),
+                    available: headers.iter().collect::<Vec<_>>().join(", "),
+                })
+        };
+        let (ix, iff) = (col(&p.position_column)?, col(&p.force_column)?);
+        let (mut xs, mut fs) = (Vec::new(), Vec::new());
+        for (i, rec) in r.records().enumerate() {
+            let row = i + 1;
+            let rec = rec.map_err(|e| read(e.to_string()))?;
+            let num = |j: usize, name: &str| -> Result<f64, CurveError> {
+                let s = rec.get(j).unwrap_or("").trim();
+                match s.parse::<f64>() {
+                    Ok(v) if v.is_finite() => Ok(v),
+                    _ => Err(CurveError::BadRow {
+                        path: path.clone(),
+                        row,
+                        detail: format!("{name} = `{s}` is not a finite number"),
+                    }),
+                }
+            };
+            let x = num(ix, &p.position_column)?;
+            let f = num(iff, &p.force_column)?;
+            if let Some(&prev) = xs.last() {
+                if x <= prev {
+                    return Err(CurveError::BadRow {
+                        path: path.clone(),
+                        row,
+                        detail: format!("positions must increase strictly ({x} after {prev})"),
+                    });
+                }
+            }
+            xs.push(x);
+            fs.push(f);
+        }
+        if xs.len() < 2 {
+            return Err(CurveError::TooShort {
+                path,
+                rows: xs.len(),
+            });
+        }
+        Ok(Self::from_points(xs, fs))
+    }
+
+    /// Interpolated force at `x` [N].
+    #[inline]
+    pub fn force(&self, x: f64) -> f64 {
+        let n = self.x.len();
+        if x <= self.x[0] {
+            return self.f[0];
+        }
+        if x >= self.x[n - 1] {
+            return self.f[n - 1];
+        }
+        let i = self.x.partition_point(|&xi| xi <= x) - 1;
+        let t = (x - self.x[i]) / (self.x[i + 1] - self.x[i]);
+        self.f[i] + t * (self.f[i + 1] - self.f[i])
+    }
+}
+
+impl Environment for CurveEnvironment {
+    fn step(&mut self, x: f64, _v: f64) -> Result<f64, EnvironmentError> {
+        self.last_x = x;
+        Ok(self.force(x))
+    }
+
+    fn probe(&self, x: f64, _v: f64) -> f64 {
+        self.force(x)
+    }
+
+    fn penetration(&self) -> f64 {
+        self.last_x - self.surface
+    }
+
+    fn record(&self) -> EnvironmentRecord {
+        EnvironmentRecord::empty(self.last_x, -self.penetration())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolates_and_holds_ends() {
+        let c = CurveEnvironment::from_points(vec![0.0, 1.0, 3.0], vec![1.0, -1.0, -5.0]);
+        assert_eq!(c.force(-1.0), 1.0);
+        assert_eq!(c.force(0.5), 0.0);
+        assert_eq!(c.force(2.0), -3.0);
+        assert_eq!(c.force(9.0), -5.0);
+        assert_eq!(c.surface, 1.0);
+    }
+}
