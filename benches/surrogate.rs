@@ -1,0 +1,3 @@
+//! Benchmarks of the neural surrogate (filled in with the library).
+
+fn main() {}
