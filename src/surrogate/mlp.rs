@@ -1,0 +1,756 @@
+//! Multilayer perceptron psi(x, v) -> force: the network of paper section 4.2.1, as MATLAB's
+//! `feedforwardnet` (hidden layers `tansig`, output `purelin`, inputs and target through
+//! `mapminmax`, weights initialised by `initnw`).
+//!
+//! [`Mlp::eval`] and [`Mlp::eval_with_input_gradient`] take and return physical units (the
+//! normalisation is inside) and allocate nothing: the stability code calls them at every
+//! sample for psi, d psi / dx and d psi / dv (paper eq. 14 and 15).
+//!
+//! # Parameter layout
+//! The weights and biases are one flat, contiguous `Vec<f64>`, layer after layer (the hidden
+//! layers in order, then the output). A layer with `fan_in` inputs and `width` neurons stores
+//! its weight matrix input-major (`W[j][i]`, neuron `j`, input `i`, at `i * width + j`, so the
+//! neurons of one input are contiguous and the forward pass vectorises over neurons), then
+//! its `width` biases. [`Layout::n_params`] gives the total.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::norm::{MinMaxScaler, Normaliser};
+
+/// Largest number of network inputs supported (the paper uses 1 or 2).
+pub const MAX_INPUTS: usize = 8;
+/// Largest total number of hidden neurons, summed over the hidden layers. Evaluation keeps the
+/// activations on the stack, which is what this bound is for.
+pub const MAX_HIDDEN_NEURONS: usize = 256;
+/// Lanes of the blocked loops: neurons are processed this many at a time.
+const LANES: usize = 8;
+
+/// Errors building a network.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MlpError {
+    /// Number of inputs out of range.
+    #[error("network has {found} inputs; between 1 and {MAX_INPUTS} are allowed")]
+    InputCount {
+        /// Inputs asked for.
+        found: usize,
+    },
+    /// No hidden layer was given.
+    #[error("network has no hidden layer; at least one is required")]
+    NoHiddenLayer,
+    /// A hidden layer with no neuron.
+    #[error("hidden layer {layer} has 0 neurons; each hidden layer needs at least 1")]
+    EmptyLayer {
+        /// Index of the hidden layer.
+        layer: usize,
+    },
+    /// Too many hidden neurons in total.
+    #[error("network has {found} hidden neurons in total; at most {MAX_HIDDEN_NEURONS} are allowed")]
+    TooManyNeurons {
+        /// Total asked for.
+        found: usize,
+    },
+    /// Weight vector of the wrong length for the layout.
+    #[error("network layout needs {expected} weights and biases, {found} were given")]
+    ParamCount {
+        /// Length the layout needs.
+        expected: usize,
+        /// Length given.
+        found: usize,
+    },
+    /// A weight or bias is NaN or infinite.
+    #[error("weight {index} is {value}; weights must be finite")]
+    NonFinite {
+        /// Index in the flat parameter vector.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Input normalisation of the wrong width.
+    #[error("input normalisation has {found} columns; the network has {expected} inputs")]
+    NormWidth {
+        /// Number of inputs of the network.
+        expected: usize,
+        /// Columns of the normalisation given.
+        found: usize,
+    },
+}
+
+/// Shape of a network: number of inputs and hidden layer widths (one linear output).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    n_inputs: usize,
+    hidden: Vec<usize>,
+    /// Start of each layer's parameters (hidden layers, then output), and the total at the end.
+    offsets: Vec<usize>,
+}
+
+impl Layout {
+    /// A network with `n_inputs` inputs, hidden layers of the given widths, one output.
+    pub fn new(n_inputs: usize, hidden: &[usize]) -> Result<Self, MlpError> {
+        if n_inputs == 0 || n_inputs > MAX_INPUTS {
+            return Err(MlpError::InputCount { found: n_inputs });
+        }
+        if hidden.is_empty() {
+            return Err(MlpError::NoHiddenLayer);
+        }
+        if let Some(layer) = hidden.iter().position(|&w| w == 0) {
+            return Err(MlpError::EmptyLayer { layer });
+        }
+        let total: usize = hidden.iter().fold(0usize, |a, &w| a.saturating_add(w));
+        if total > MAX_HIDDEN_NEURONS {
+            return Err(MlpError::TooManyNeurons { found: total });
+        }
+        let mut offsets = Vec::with_capacity(hidden.len() + 2);
+        let mut fan_in = n_inputs;
+        let mut p = 0;
+        for &w in hidden.iter().chain(std::iter::once(&1)) {
+            offsets.push(p);
+            p += w * fan_in + w;
+            fan_in = w;
+        }
+        offsets.push(p);
+        Ok(Self {
+            n_inputs,
+            hidden: hidden.to_vec(),
+            offsets,
+        })
+    }
+
+    /// Number of inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+
+    /// Widths of the hidden layers.
+    pub fn hidden(&self) -> &[usize] {
+        &self.hidden
+    }
+
+    /// All layer sizes, MATLAB style: `[n_inputs, hidden..., 1]`.
+    pub fn layer_sizes(&self) -> Vec<usize> {
+        let mut v = Vec::with_capacity(self.hidden.len() + 2);
+        v.push(self.n_inputs);
+        v.extend_from_slice(&self.hidden);
+        v.push(1);
+        v
+    }
+
+    /// Number of weights and biases.
+    pub fn n_params(&self) -> usize {
+        self.offsets[self.offsets.len() - 1]
+    }
+
+    /// Offset of the output layer's parameters.
+    fn output_offset(&self) -> usize {
+        self.offsets[self.hidden.len()]
+    }
+}
+
+/// MATLAB's `tansig`, `2 / (1 + exp(-2 n)) - 1`, which is `tanh(n)`.
+///
+/// Written without branches or library calls so that the loops over neurons vectorise: it
+/// is `(1 - e) / (1 + e)` with `e = exp(-2 |n|)` from a degree-13 Taylor polynomial after
+/// reduction by powers of 2. Absolute error is below 4e-16 on the whole line (relative error
+/// near 0 is larger, which does not matter to a sum of activations). `tansig(NaN)` is NaN.
+#[inline(always)]
+pub fn tansig(n: f64) -> f64 {
+    // Round-to-nearest magic: 1.5 * 2^52.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let a = n.abs();
+    // tanh(20) rounds to 1; clamping keeps 2^k normal (NaN passes through the comparison).
+    let a = if a > 20.0 { 20.0 } else { a };
+    let y = -2.0 * a;
+    let s = y * std::f64::consts::LOG2_E + MAGIC;
+    let k = s - MAGIC;
+    let r = (y - k * LN2_HI) - k * LN2_LO;
+    // exp(r), |r| <= ln2 / 2, Taylor to degree 13 (truncation < 5e-18).
+    let mut p = 1.0 / 6_227_020_800.0;
+    p = p * r + 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2^k from the low bits of s (k in [-58, 0]).
+    let two_k = f64::from_bits(s.to_bits().wrapping_add(1023) << 52);
+    let e = p * two_k;
+    ((1.0 - e) / (1.0 + e)).copysign(n)
+}
+
+/// Dot product with a fixed summation order: `LANES` partial sums (element `j` goes to
+/// partial sum `j % LANES`), added up in index order. The single-layer fast path sums the
+/// same way, so every evaluation path gives the same bits.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    let mut ca = a.chunks_exact(LANES);
+    let mut cb = b.chunks_exact(LANES);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    for (k, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[k] += x * y;
+    }
+    reduce(&acc)
+}
+
+#[inline(always)]
+fn reduce(acc: &[f64; LANES]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// Stack memory for the general forward and backward passes.
+pub(crate) struct Workspace {
+    acts: [f64; MAX_HIDDEN_NEURONS],
+    delta: [f64; MAX_HIDDEN_NEURONS],
+    delta_prev: [f64; MAX_HIDDEN_NEURONS],
+}
+
+impl Workspace {
+    pub(crate) fn new() -> Self {
+        Self {
+            acts: [0.0; MAX_HIDDEN_NEURONS],
+            delta: [0.0; MAX_HIDDEN_NEURONS],
+            delta_prev: [0.0; MAX_HIDDEN_NEURONS],
+        }
+    }
+}
+
+/// Forward pass in normalised units; the hidden activations are left in `acts`, layer after
+/// layer. Returns the normalised output.
+#[inline]
+fn forward(layout: &Layout, params: &[f64], u: &[f64], acts: &mut [f64]) -> f64 {
+    let mut start = 0; // start of the previous layer's activations in `acts`
+    let mut a_off = 0;
+    let mut fan_in = layout.n_inputs;
+    for (l, &w) in layout.hidden.iter().enumerate() {
+        let p = layout.offsets[l];
+        let weights = &params[p..p + w * fan_in];
+        let bias = &params[p + w * fan_in..p + w * fan_in + w];
+        let (done, rest) = acts.split_at_mut(a_off);
+        let input: &[f64] = if l == 0 { u } else { &done[start..] };
+        let cur = &mut rest[..w];
+        cur.copy_from_slice(bias);
+        for (i, &x) in input.iter().enumerate() {
+            for (c, &wt) in cur.iter_mut().zip(&weights[i * w..(i + 1) * w]) {
+                *c += wt * x;
+            }
+        }
+        for c in cur.iter_mut() {
+            *c = tansig(*c);
+        }
+        start = a_off;
+        a_off += w;
+        fan_in = w;
+    }
+    let p = layout.output_offset();
+    params[p + fan_in] + dot(&params[p..p + fan_in], &acts[start..a_off])
+}
+
+/// Backward pass after [`forward`]: if `grad` is given, fills it with d out / d params; if
+/// `input_grad` is given, fills it with d out / d u (normalised units).
+#[inline]
+fn backward(
+    layout: &Layout,
+    params: &[f64],
+    u: &[f64],
+    ws: &mut Workspace,
+    mut grad: Option<&mut [f64]>,
+    input_grad: Option<&mut [f64]>,
+) {
+    let n_layers = layout.hidden.len();
+    let total: usize = layout.hidden.iter().sum();
+    let last_w = layout.hidden[n_layers - 1];
+    let last_start = total - last_w;
+    let po = layout.output_offset();
+    if let Some(g) = grad.as_deref_mut() {
+        g[po..po + last_w].copy_from_slice(&ws.acts[last_start..total]);
+        g[po + last_w] = 1.0;
+    }
+    let Workspace {
+        acts,
+        delta,
+        delta_prev,
+    } = ws;
+    let (mut delta, mut delta_prev) = (delta, delta_prev);
+    for j in 0..last_w {
+        let a = acts[last_start + j];
+        delta[j] = params[po + j] * (1.0 - a * a);
+    }
+    let mut end = total;
+    for l in (0..n_layers).rev() {
+        let w = layout.hidden[l];
+        let start = end - w;
+        let fan_in = if l == 0 {
+            layout.n_inputs
+        } else {
+            layout.hidden[l - 1]
+        };
+        let p = layout.offsets[l];
+        let input: &[f64] = if l == 0 {
+            u
+        } else {
+            &acts[start - fan_in..start]
+        };
+        let d = &delta[..w];
+        if let Some(g) = grad.as_deref_mut() {
+            for (i, &x) in input.iter().enumerate() {
+                for (gij, &dj) in g[p + i * w..p + (i + 1) * w].iter_mut().zip(d) {
+                    *gij = dj * x;
+                }
+            }
+            g[p + w * fan_in..p + w * fan_in + w].copy_from_slice(d);
+        }
+        if l > 0 {
+            for (i, &x) in input.iter().enumerate() {
+                delta_prev[i] = dot(&params[p + i * w..p + (i + 1) * w], d) * (1.0 - x * x);
+            }
+            std::mem::swap(&mut delta, &mut delta_prev);
+        } else if let Some(ig) = input_grad {
+            for (i, gi) in ig.iter_mut().enumerate() {
+                *gi = dot(&params[p + i * w..p + (i + 1) * w], d);
+            }
+            return;
+        }
+        end = start;
+    }
+}
+
+/// `d out / d input` in physical units, of length [`Mlp::n_inputs`]; dereferences to `[f64]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputGradient {
+    len: usize,
+    values: [f64; MAX_INPUTS],
+}
+
+impl std::ops::Deref for InputGradient {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
+
+/// A trained (or freshly initialised) network with its normalisation: physical units in and out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    layout: Layout,
+    params: Vec<f64>,
+    input_norm: Normaliser,
+    output_norm: MinMaxScaler,
+}
+
+impl Mlp {
+    /// Assembles a network; checks the parameter count, their finiteness and the
+    /// normalisation width.
+    pub fn new(
+        layout: Layout,
+        params: Vec<f64>,
+        input_norm: Normaliser,
+        output_norm: MinMaxScaler,
+    ) -> Result<Self, MlpError> {
+        if params.len() != layout.n_params() {
+            return Err(MlpError::ParamCount {
+                expected: layout.n_params(),
+                found: params.len(),
+            });
+        }
+        if let Some((index, &value)) = params.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+            return Err(MlpError::NonFinite { index, value });
+        }
+        if input_norm.len() != layout.n_inputs {
+            return Err(MlpError::NormWidth {
+                expected: layout.n_inputs,
+                found: input_norm.len(),
+            });
+        }
+        Ok(Self {
+            layout,
+            params,
+            input_norm,
+            output_norm,
+        })
+    }
+
+    /// A network initialised as MATLAB's `initnw` (Nguyen-Widrow) from `seed` (ChaCha8).
+    ///
+    /// Hidden layers: each neuron's weight row is a random direction (uniform in [-1, 1],
+    /// normalised) of magnitude `2 * 0.7 * S^(1/R)` (S neurons, R non-constant inputs, 2 for
+    /// the `tansig` active range [-2, 2]), biases spread evenly over the same magnitude with
+    /// the sign of the first weight, so the neurons' active regions tile the normalised input
+    /// range; inputs that are constant in the normalisation get weight 0. Output layer
+    /// (`purelin`): uniform in [-1, 1], as `initnw` does for an unbounded active range.
+    pub fn nguyen_widrow(
+        layout: Layout,
+        input_norm: Normaliser,
+        output_norm: MinMaxScaler,
+        seed: u64,
+    ) -> Result<Self, MlpError> {
+        if input_norm.len() != layout.n_inputs {
+            return Err(MlpError::NormWidth {
+                expected: layout.n_inputs,
+                found: input_norm.len(),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut params = vec![0.0; layout.n_params()];
+        let mut active: Vec<bool> = input_norm.columns().iter().map(|c| !c.is_constant()).collect();
+        let mut fan_in = layout.n_inputs;
+        for (l, &s) in layout.hidden.iter().enumerate() {
+            let p = layout.offsets[l];
+            let r = active.iter().filter(|&&a| a).count();
+            let (weights, rest) = params[p..].split_at_mut(s * fan_in);
+            let bias = &mut rest[..s];
+            if r == 0 {
+                for b in bias.iter_mut() {
+                    *b = rng.random_range(-1.0..=1.0);
+                }
+            } else {
+                let magnitude = 0.7 * (s as f64).powf(1.0 / r as f64);
+                let mut row = vec![0.0; fan_in];
+                for j in 0..s {
+                    for (i, x) in row.iter_mut().enumerate() {
+                        *x = if active[i] {
+                            rng.random_range(-1.0..=1.0)
+                        } else {
+                            0.0
+                        };
+                    }
+                    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    let first = active.iter().position(|&a| a).map_or(0.0, |i| row[i]);
+                    for (i, &x) in row.iter().enumerate() {
+                        let dir = if norm > 0.0 { x / norm } else { 0.0 };
+                        weights[i * s + j] = 2.0 * magnitude * dir;
+                    }
+                    let spread = if s == 1 {
+                        0.0
+                    } else {
+                        -1.0 + 2.0 * j as f64 / (s - 1) as f64
+                    };
+                    let sign = if first < 0.0 { -1.0 } else { 1.0 };
+                    bias[j] = 2.0 * magnitude * spread * sign;
+                }
+            }
+            active = vec![true; s];
+            fan_in = s;
+        }
+        let po = layout.output_offset();
+        for x in &mut params[po..] {
+            *x = rng.random_range(-1.0..=1.0);
+        }
+        Self::new(layout, params, input_norm, output_norm)
+    }
+
+    /// The network's shape.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Number of inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.layout.n_inputs
+    }
+
+    /// The flat weights and biases (layout in the module doc).
+    pub fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    /// Input normalisation.
+    pub fn input_norm(&self) -> &Normaliser {
+        &self.input_norm
+    }
+
+    /// Output (target) normalisation.
+    pub fn output_norm(&self) -> &MinMaxScaler {
+        &self.output_norm
+    }
+
+    /// Replaces the parameters (same checks as [`Mlp::new`]).
+    pub fn set_params(&mut self, params: Vec<f64>) -> Result<(), MlpError> {
+        let checked = Self::new(
+            self.layout.clone(),
+            params,
+            self.input_norm.clone(),
+            self.output_norm,
+        )?;
+        *self = checked;
+        Ok(())
+    }
+
+    /// The same function under another normalisation: the first layer and the output layer
+    /// are re-expressed so that `eval` is unchanged (up to rounding) wherever the new
+    /// normalisation keeps the information, i.e. unless a column that varied becomes constant.
+    ///
+    /// This is how a warm start takes data beyond the old `min`/`max`: widen the ranges, then
+    /// continue training from the re-expressed weights.
+    pub fn renormalised(
+        &self,
+        input_norm: Normaliser,
+        output_norm: MinMaxScaler,
+    ) -> Result<Self, MlpError> {
+        let layout = &self.layout;
+        if input_norm.len() != layout.n_inputs {
+            return Err(MlpError::NormWidth {
+                expected: layout.n_inputs,
+                found: input_norm.len(),
+            });
+        }
+        let mut params = self.params.clone();
+        // u_old = a * u_new + d for each input.
+        let w = layout.hidden[0];
+        for (i, (old, new)) in self
+            .input_norm
+            .columns()
+            .iter()
+            .zip(input_norm.columns())
+            .enumerate()
+        {
+            let (a, d) = if old.is_constant() || new.is_constant() {
+                (0.0, 0.0)
+            } else {
+                (
+                    old.forward_slope() * new.inverse_slope(),
+                    (new.centre() - old.centre()) * old.forward_slope(),
+                )
+            };
+            for j in 0..w {
+                let wij = params[i * w + j];
+                params[layout.n_inputs * w + j] += wij * d;
+                params[i * w + j] = wij * a;
+            }
+        }
+        // y_new = g * y_old + q.
+        let (old, new) = (&self.output_norm, &output_norm);
+        let g = new.forward_slope() * old.inverse_slope();
+        let q = (old.centre() - new.centre()) * new.forward_slope();
+        let po = layout.output_offset();
+        let last = layout.hidden[layout.hidden.len() - 1];
+        for x in &mut params[po..po + last] {
+            *x *= g;
+        }
+        params[po + last] = params[po + last] * g + q;
+        Self::new(layout.clone(), params, input_norm, output_norm)
+    }
+
+    #[inline(always)]
+    fn normalise_input(&self, x: &[f64]) -> [f64; MAX_INPUTS] {
+        assert_eq!(x.len(), self.layout.n_inputs, "number of network inputs");
+        let mut u = [0.0; MAX_INPUTS];
+        for ((ui, &xi), c) in u.iter_mut().zip(x).zip(self.input_norm.columns()) {
+            *ui = c.forward(xi);
+        }
+        u
+    }
+
+    /// psi(x): the network output in physical units for an input in physical units.
+    ///
+    /// # Panics
+    /// If `x.len()` is not [`Mlp::n_inputs`].
+    #[inline]
+    pub fn eval(&self, x: &[f64]) -> f64 {
+        let u = self.normalise_input(x);
+        let u = &u[..self.layout.n_inputs];
+        let y = if self.layout.hidden.len() == 1 {
+            self.eval_single_layer::<false>(u, &mut [])
+        } else {
+            let mut ws = Workspace::new();
+            forward(&self.layout, &self.params, u, &mut ws.acts)
+        };
+        self.output_norm.inverse(y)
+    }
+
+    /// psi(x) and d psi / d x (one entry per input), both in physical units.
+    ///
+    /// # Panics
+    /// If `x.len()` is not [`Mlp::n_inputs`].
+    #[inline]
+    pub fn eval_with_input_gradient(&self, x: &[f64]) -> (f64, InputGradient) {
+        let n = self.layout.n_inputs;
+        let u = self.normalise_input(x);
+        let u = &u[..n];
+        let mut g = InputGradient {
+            len: n,
+            values: [0.0; MAX_INPUTS],
+        };
+        let y = if self.layout.hidden.len() == 1 {
+            self.eval_single_layer::<true>(u, &mut g.values[..n])
+        } else {
+            let mut ws = Workspace::new();
+            let y = forward(&self.layout, &self.params, u, &mut ws.acts);
+            backward(
+                &self.layout,
+                &self.params,
+                u,
+                &mut ws,
+                None,
+                Some(&mut g.values[..n]),
+            );
+            y
+        };
+        let out_slope = self.output_norm.inverse_slope();
+        for (gi, c) in g.values[..n].iter_mut().zip(self.input_norm.columns()) {
+            *gi *= out_slope * c.forward_slope();
+        }
+        (self.output_norm.inverse(y), g)
+    }
+
+    /// One hidden layer, neurons `LANES` at a time, nothing on the stack but a few lanes.
+    /// Same summation order as [`forward`] and [`backward`] (bitwise equal results).
+    #[inline(always)]
+    fn eval_single_layer<const GRAD: bool>(&self, u: &[f64], grad: &mut [f64]) -> f64 {
+        let h = self.layout.hidden[0];
+        let params = &self.params[..];
+        let (weights, rest) = params.split_at(h * u.len());
+        let (bias, rest) = rest.split_at(h);
+        let (w_out, b_out) = rest.split_at(h);
+        let mut acc = [0.0; LANES];
+        let mut gacc = [[0.0; LANES]; MAX_INPUTS];
+        let mut j0 = 0;
+        while j0 < h {
+            let len = LANES.min(h - j0);
+            let mut a = [0.0; LANES];
+            a[..len].copy_from_slice(&bias[j0..j0 + len]);
+            for (i, &ui) in u.iter().enumerate() {
+                let wi = &weights[i * h + j0..i * h + j0 + len];
+                for k in 0..len {
+                    a[k] += wi[k] * ui;
+                }
+            }
+            for ak in a.iter_mut() {
+                *ak = tansig(*ak);
+            }
+            let wo = &w_out[j0..j0 + len];
+            for k in 0..len {
+                acc[k] += wo[k] * a[k];
+            }
+            if GRAD {
+                let mut d = [0.0; LANES];
+                for k in 0..len {
+                    d[k] = wo[k] * (1.0 - a[k] * a[k]);
+                }
+                for (i, gi) in gacc.iter_mut().enumerate().take(u.len()) {
+                    let wi = &weights[i * h + j0..i * h + j0 + len];
+                    for k in 0..len {
+                        gi[k] += wi[k] * d[k];
+                    }
+                }
+            }
+            j0 += LANES;
+        }
+        if GRAD {
+            for (g, ga) in grad.iter_mut().zip(&gacc) {
+                *g = reduce(ga);
+            }
+        }
+        b_out[0] + reduce(&acc)
+    }
+
+    /// Network output in normalised units for a normalised input, by the general (any depth)
+    /// path; with `grad`, also d out / d params. This is what the trainer differentiates.
+    #[inline]
+    pub(crate) fn forward_normalised(
+        layout: &Layout,
+        params: &[f64],
+        u: &[f64],
+        ws: &mut Workspace,
+        grad: Option<&mut [f64]>,
+    ) -> f64 {
+        let y = forward(layout, params, u, &mut ws.acts);
+        if grad.is_some() {
+            backward(layout, params, u, ws, grad, None);
+        }
+        y
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn net(hidden: &[usize], n_in: usize, seed: u64) -> Mlp {
+        let ranges: Vec<_> = (0..n_in)
+            .map(|i| MinMaxScaler::from_range(-1.0 - i as f64, 2.0).expect("valid"))
+            .collect();
+        let layout = Layout::new(n_in, hidden).expect("valid layout");
+        Mlp::nguyen_widrow(
+            layout,
+            Normaliser::new(ranges),
+            MinMaxScaler::from_range(-3.0, 5.0).expect("valid"),
+            seed,
+        )
+        .expect("valid net")
+    }
+
+    #[test]
+    fn tansig_matches_tanh() {
+        let mut worst: f64 = 0.0;
+        let mut x = -25.0;
+        while x < 25.0 {
+            worst = worst.max((tansig(x) - x.tanh()).abs());
+            x += 0.001_37;
+        }
+        assert!(worst < 4e-16, "worst abs error {worst}");
+        assert_eq!(tansig(0.0), 0.0);
+        assert_eq!(tansig(1e300), 1.0);
+        assert_eq!(tansig(-f64::INFINITY), -1.0);
+        assert!(tansig(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn fast_path_equals_general_path_bitwise() {
+        for &h in &[1, 7, 8, 13, 20] {
+            let m = net(&[h], 2, h as u64);
+            let x = [0.3, -0.7];
+            let u = m.normalise_input(&x);
+            let mut ws = Workspace::new();
+            let general = forward(&m.layout, &m.params, &u[..2], &mut ws.acts);
+            let mut ig = [0.0; 2];
+            backward(&m.layout, &m.params, &u[..2], &mut ws, None, Some(&mut ig));
+            let mut fg = [0.0; 2];
+            let fast = m.eval_single_layer::<true>(&u[..2], &mut fg);
+            assert_eq!(general.to_bits(), fast.to_bits());
+            assert_eq!(ig, fg);
+        }
+    }
+
+    #[test]
+    fn layout_counts_parameters() {
+        let l = Layout::new(2, &[10]).expect("valid");
+        assert_eq!(l.n_params(), 2 * 10 + 10 + 10 + 1);
+        let l = Layout::new(1, &[4, 3]).expect("valid");
+        assert_eq!(l.n_params(), (4 + 4) + (12 + 3) + (3 + 1));
+        assert_eq!(l.layer_sizes(), vec![1, 4, 3, 1]);
+        assert!(matches!(Layout::new(0, &[3]), Err(MlpError::InputCount { .. })));
+        assert!(matches!(Layout::new(2, &[]), Err(MlpError::NoHiddenLayer)));
+        assert!(matches!(Layout::new(2, &[3, 0]), Err(MlpError::EmptyLayer { layer: 1 })));
+        assert!(matches!(
+            Layout::new(2, &[200, 100]),
+            Err(MlpError::TooManyNeurons { found: 300 })
+        ));
+    }
+
+    #[test]
+    fn nguyen_widrow_is_deterministic_and_spread() {
+        let a = net(&[10], 1, 42);
+        let b = net(&[10], 1, 42);
+        let c = net(&[10], 1, 43);
+        assert_eq!(a.params, b.params);
+        assert_ne!(a.params, c.params);
+        // One input: |w| = 2 * 0.7 * S, biases spread over [-|w|, |w|].
+        for j in 0..10 {
+            assert!((a.params[j].abs() - 14.0).abs() < 1e-12);
+        }
+    }
+}
