@@ -151,7 +151,7 @@ impl Layout {
 ///
 /// Written without branches or library calls so that the loops over neurons vectorise: it
 /// is `(1 - e) / (1 + e)` with `e = exp(-2 |n|)` from a degree-13 Taylor polynomial after
-/// reduction by powers of 2. Absolute error is below 4e-16 on the whole line (relative error
+/// reduction by powers of 2, summed by Estrin's scheme. Absolute error is below 4e-16 on the whole line (relative error
 /// near 0 is larger, which does not matter to a sum of activations). `tansig(NaN)` is NaN.
 #[inline(always)]
 pub fn tansig(n: f64) -> f64 {
@@ -166,21 +166,24 @@ pub fn tansig(n: f64) -> f64 {
     let s = y * std::f64::consts::LOG2_E + MAGIC;
     let k = s - MAGIC;
     let r = (y - k * LN2_HI) - k * LN2_LO;
-    // exp(r), |r| <= ln2 / 2, Taylor to degree 13 (truncation < 5e-18).
-    let mut p = 1.0 / 6_227_020_800.0;
-    p = p * r + 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
+    // exp(r), |r| <= ln2 / 2: Taylor polynomial of degree 13 (truncation < 5e-18), summed by
+    // Estrin's scheme (a shallow dependency tree rather than Horner's chain).
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let q0 = 1.0 + r;
+    let q1 = 1.0 / 2.0 + r * (1.0 / 6.0);
+    let q2 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let q3 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
+    let q4 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
+    let q5 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+    let q6 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let s0 = q0 + r2 * q1;
+    let s1 = q2 + r2 * q3;
+    let s2 = q4 + r2 * q5;
+    let t0 = s0 + r4 * s1;
+    let t1 = s2 + r4 * q6;
+    let p = t0 + r8 * t1;
     // 2^k from the low bits of s (k in [-58, 0]).
     let two_k = f64::from_bits(s.to_bits().wrapping_add(1023) << 52);
     let e = p * two_k;
@@ -349,6 +352,32 @@ pub struct Mlp {
     params: Vec<f64>,
     input_norm: Normaliser,
     output_norm: MinMaxScaler,
+    /// Single hidden layer only (else empty): the parameters regrouped for evaluation, per
+    /// block of `LANES` neurons `[w_input0; LANES], ..., [bias; LANES], [w_out; LANES]`,
+    /// the last block padded with zero neurons, then the output bias.
+    packed: Vec<f64>,
+}
+
+/// The single-hidden-layer parameters regrouped by blocks of neurons (see `Mlp::packed`).
+fn pack(layout: &Layout, params: &[f64]) -> Vec<f64> {
+    if layout.hidden.len() != 1 {
+        return Vec::new();
+    }
+    let (n, h) = (layout.n_inputs, layout.hidden[0]);
+    let blocks = h.div_ceil(LANES);
+    let stride = (n + 2) * LANES;
+    let mut packed = vec![0.0; blocks * stride + 1];
+    for j in 0..h {
+        let (b, k) = (j / LANES, j % LANES);
+        let base = b * stride + k;
+        for i in 0..n {
+            packed[base + i * LANES] = params[i * h + j];
+        }
+        packed[base + n * LANES] = params[n * h + j];
+        packed[base + (n + 1) * LANES] = params[n * h + h + j];
+    }
+    packed[blocks * stride] = params[n * h + 2 * h];
+    packed
 }
 
 impl Mlp {
@@ -376,6 +405,7 @@ impl Mlp {
             });
         }
         Ok(Self {
+            packed: pack(&layout, &params),
             layout,
             params,
             input_norm,
@@ -560,15 +590,19 @@ impl Mlp {
     /// If `x.len()` is not [`Mlp::n_inputs`].
     #[inline]
     pub fn eval(&self, x: &[f64]) -> f64 {
-        let u = self.normalise_input(x);
-        let u = &u[..self.layout.n_inputs];
-        let y = if self.layout.hidden.len() == 1 {
-            self.eval_single_layer::<false>(u, &mut [])
+        assert_eq!(x.len(), self.layout.n_inputs, "number of network inputs");
+        if self.layout.hidden.len() == 1 {
+            match x.len() {
+                1 => self.single_layer::<false, 1>(x).0,
+                2 => self.single_layer::<false, 2>(x).0,
+                _ => self.single_layer::<false, MAX_INPUTS>(x).0,
+            }
         } else {
+            let u = self.normalise_input(x);
             let mut ws = Workspace::new();
-            forward(&self.layout, &self.params, u, &mut ws.acts)
-        };
-        self.output_norm.inverse(y)
+            let y = forward(&self.layout, &self.params, &u[..x.len()], &mut ws.acts);
+            self.output_norm.inverse(y)
+        }
     }
 
     /// psi(x) and d psi / d x (one entry per input), both in physical units.
@@ -578,27 +612,43 @@ impl Mlp {
     #[inline]
     pub fn eval_with_input_gradient(&self, x: &[f64]) -> (f64, InputGradient) {
         let n = self.layout.n_inputs;
-        let u = self.normalise_input(x);
-        let u = &u[..n];
+        assert_eq!(x.len(), n, "number of network inputs");
         let mut g = InputGradient {
             len: n,
             values: [0.0; MAX_INPUTS],
         };
-        let y = if self.layout.hidden.len() == 1 {
-            self.eval_single_layer::<true>(u, &mut g.values[..n])
-        } else {
-            let mut ws = Workspace::new();
-            let y = forward(&self.layout, &self.params, u, &mut ws.acts);
-            backward(
-                &self.layout,
-                &self.params,
-                u,
-                &mut ws,
-                None,
-                Some(&mut g.values[..n]),
-            );
-            y
-        };
+        if self.layout.hidden.len() == 1 {
+            let y = match n {
+                1 => {
+                    let (y, d) = self.single_layer::<true, 1>(x);
+                    g.values[..1].copy_from_slice(&d);
+                    y
+                }
+                2 => {
+                    let (y, d) = self.single_layer::<true, 2>(x);
+                    g.values[..2].copy_from_slice(&d);
+                    y
+                }
+                _ => {
+                    let (y, d) = self.single_layer::<true, MAX_INPUTS>(x);
+                    g.values = d;
+                    y
+                }
+            };
+            return (y, g);
+        }
+        let u = self.normalise_input(x);
+        let u = &u[..n];
+        let mut ws = Workspace::new();
+        let y = forward(&self.layout, &self.params, u, &mut ws.acts);
+        backward(
+            &self.layout,
+            &self.params,
+            u,
+            &mut ws,
+            None,
+            Some(&mut g.values[..n]),
+        );
         let out_slope = self.output_norm.inverse_slope();
         for (gi, c) in g.values[..n].iter_mut().zip(self.input_norm.columns()) {
             *gi *= out_slope * c.forward_slope();
@@ -606,55 +656,80 @@ impl Mlp {
         (self.output_norm.inverse(y), g)
     }
 
-    /// One hidden layer, neurons `LANES` at a time, nothing on the stack but a few lanes.
-    /// Same summation order as [`forward`] and [`backward`] (bitwise equal results).
+    /// One hidden layer: output and (if `GRAD`) input gradient, physical units, for `N`
+    /// inputs (`N == MAX_INPUTS` serves any count up to it). Picks the AVX2 build if the CPU
+    /// has it.
     #[inline(always)]
-    fn eval_single_layer<const GRAD: bool>(&self, u: &[f64], grad: &mut [f64]) -> f64 {
-        let h = self.layout.hidden[0];
-        let params = &self.params[..];
-        let (weights, rest) = params.split_at(h * u.len());
-        let (bias, rest) = rest.split_at(h);
-        let (w_out, b_out) = rest.split_at(h);
+    fn single_layer<const GRAD: bool, const N: usize>(&self, x: &[f64]) -> (f64, [f64; N]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the function only needs AVX2, which the CPU was just found to have.
+            return unsafe { self.single_layer_avx2::<GRAD, N>(x) };
+        }
+        self.single_layer_portable::<GRAD, N>(x)
+    }
+
+    /// [`Mlp::single_layer_portable`] compiled for AVX2 (4 lanes instead of SSE2's 2).
+    /// No FMA: every operation rounds as in the portable code, so the bits are the same.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn single_layer_avx2<const GRAD: bool, const N: usize>(&self, x: &[f64]) -> (f64, [f64; N]) {
+        self.single_layer_portable::<GRAD, N>(x)
+    }
+
+    /// Neurons `LANES` at a time from the packed parameters, nothing on the stack but a few
+    /// lanes. Same summation order as [`forward`] and [`backward`], so the results are
+    /// bitwise equal to the general path (padding neurons add exact zeros).
+    #[inline(always)]
+    fn single_layer_portable<const GRAD: bool, const N: usize>(
+        &self,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        let n = if N < MAX_INPUTS { N } else { x.len() };
+        let mut u = [0.0; N];
+        for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(self.input_norm.columns()) {
+            *ui = c.forward(xi);
+        }
+        let stride = (n + 2) * LANES;
+        let (blocks, b_out) = self.packed.split_at(self.packed.len() - 1);
         let mut acc = [0.0; LANES];
-        let mut gacc = [[0.0; LANES]; MAX_INPUTS];
-        let mut j0 = 0;
-        while j0 < h {
-            let len = LANES.min(h - j0);
+        let mut gacc = [[0.0; LANES]; N];
+        for blk in blocks.chunks_exact(stride) {
+            let (w_in, rest) = blk.split_at(n * LANES);
+            let (bias, w_out) = rest.split_at(LANES);
             let mut a = [0.0; LANES];
-            a[..len].copy_from_slice(&bias[j0..j0 + len]);
-            for (i, &ui) in u.iter().enumerate() {
-                let wi = &weights[i * h + j0..i * h + j0 + len];
-                for k in 0..len {
+            a.copy_from_slice(bias);
+            for (wi, &ui) in w_in.chunks_exact(LANES).zip(&u[..n]) {
+                for k in 0..LANES {
                     a[k] += wi[k] * ui;
                 }
             }
             for ak in a.iter_mut() {
                 *ak = tansig(*ak);
             }
-            let wo = &w_out[j0..j0 + len];
-            for k in 0..len {
-                acc[k] += wo[k] * a[k];
+            for k in 0..LANES {
+                acc[k] += w_out[k] * a[k];
             }
             if GRAD {
                 let mut d = [0.0; LANES];
-                for k in 0..len {
-                    d[k] = wo[k] * (1.0 - a[k] * a[k]);
+                for k in 0..LANES {
+                    d[k] = w_out[k] * (1.0 - a[k] * a[k]);
                 }
-                for (i, gi) in gacc.iter_mut().enumerate().take(u.len()) {
-                    let wi = &weights[i * h + j0..i * h + j0 + len];
-                    for k in 0..len {
+                for (gi, wi) in gacc[..n].iter_mut().zip(w_in.chunks_exact(LANES)) {
+                    for k in 0..LANES {
                         gi[k] += wi[k] * d[k];
                     }
                 }
             }
-            j0 += LANES;
         }
+        let mut grad = [0.0; N];
         if GRAD {
-            for (g, ga) in grad.iter_mut().zip(&gacc) {
-                *g = reduce(ga);
+            let out_slope = self.output_norm.inverse_slope();
+            for ((g, ga), c) in grad.iter_mut().zip(&gacc).zip(self.input_norm.columns()) {
+                *g = reduce(ga) * (out_slope * c.forward_slope());
             }
         }
-        b_out[0] + reduce(&acc)
+        (self.output_norm.inverse(b_out[0] + reduce(&acc)), grad)
     }
 
     /// Network output in normalised units for a normalised input, by the general (any depth)
@@ -710,18 +785,28 @@ mod tests {
 
     #[test]
     fn fast_path_equals_general_path_bitwise() {
-        for &h in &[1, 7, 8, 13, 20] {
-            let m = net(&[h], 2, h as u64);
-            let x = [0.3, -0.7];
-            let u = m.normalise_input(&x);
-            let mut ws = Workspace::new();
-            let general = forward(&m.layout, &m.params, &u[..2], &mut ws.acts);
-            let mut ig = [0.0; 2];
-            backward(&m.layout, &m.params, &u[..2], &mut ws, None, Some(&mut ig));
-            let mut fg = [0.0; 2];
-            let fast = m.eval_single_layer::<true>(&u[..2], &mut fg);
-            assert_eq!(general.to_bits(), fast.to_bits());
-            assert_eq!(ig, fg);
+        for n_in in [1, 2, 3] {
+            for &h in &[1, 7, 8, 13, 20] {
+                let m = net(&[h], n_in, h as u64);
+                let x = [0.3, -0.7, 1.1];
+                let x = &x[..n_in];
+                let u = m.normalise_input(x);
+                let mut ws = Workspace::new();
+                let y = forward(&m.layout, &m.params, &u[..n_in], &mut ws.acts);
+                let mut ig = [0.0; 3];
+                backward(&m.layout, &m.params, &u[..n_in], &mut ws, None, Some(&mut ig[..n_in]));
+                let general = m.output_norm.inverse(y);
+                let (fast, fg) = m.eval_with_input_gradient(x);
+                assert_eq!(general.to_bits(), m.eval(x).to_bits());
+                assert_eq!(general.to_bits(), fast.to_bits());
+                let (portable, pg) = m.single_layer_portable::<true, MAX_INPUTS>(x);
+                assert_eq!(general.to_bits(), portable.to_bits());
+                for i in 0..n_in {
+                    let s = m.output_norm.inverse_slope() * m.input_norm.columns()[i].forward_slope();
+                    assert_eq!((ig[i] * s).to_bits(), fg[i].to_bits());
+                    assert_eq!(fg[i].to_bits(), pg[i].to_bits());
+                }
+            }
         }
     }
 
