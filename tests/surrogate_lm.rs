@@ -121,8 +121,14 @@ fn no_progress(_: &lm::EpochRecord) {}
 
 #[test]
 fn rosenbrock_reaches_one_one_from_the_classic_start() {
-    let r = lm::minimize(&Rosenbrock, None, &[-1.2, 1.0], &LmOptions::default(), no_progress)
-        .expect("valid problem");
+    let r = lm::minimize(
+        &Rosenbrock,
+        None,
+        &[-1.2, 1.0],
+        &LmOptions::default(),
+        no_progress,
+    )
+    .expect("valid problem");
     assert!((r.params[0] - 1.0).abs() < 1e-6, "{:?}", r.params);
     assert!((r.params[1] - 1.0).abs() < 1e-6, "{:?}", r.params);
     assert!(r.train_mse < 1e-12);
@@ -161,8 +167,14 @@ fn straight_line_matches_the_closed_form_least_squares_solution() {
     let sty: f64 = t.iter().zip(&y).map(|(t, y)| (t - tm) * (y - ym)).sum();
     let b = sty / stt;
     let a = ym - b * tm;
-    let r = lm::minimize(&Line { t, y }, None, &[0.0, 0.0], &LmOptions::default(), no_progress)
-        .expect("valid problem");
+    let r = lm::minimize(
+        &Line { t, y },
+        None,
+        &[0.0, 0.0],
+        &LmOptions::default(),
+        no_progress,
+    )
+    .expect("valid problem");
     assert!((r.params[0] - a).abs() < 1e-9, "{} vs {a}", r.params[0]);
     assert!((r.params[1] - b).abs() < 1e-9, "{} vs {b}", r.params[1]);
 }
@@ -173,20 +185,34 @@ fn mu_follows_the_trainlm_schedule() {
     let t: Vec<f64> = (0..10).map(|i| i as f64).collect();
     let y = t.iter().map(|t| 1.0 + 2.0 * t).collect();
     let mut mus = Vec::new();
-    lm::minimize(&Line { t, y }, None, &[0.0, 0.0], &LmOptions::default(), |r| {
-        mus.push((r.epoch, r.mu, r.accepted))
-    })
+    lm::minimize(
+        &Line { t, y },
+        None,
+        &[0.0, 0.0],
+        &LmOptions::default(),
+        |r| mus.push((r.epoch, r.mu, r.accepted)),
+    )
     .expect("valid problem");
     assert_eq!(mus[0], (0, 1e-3, false));
     assert_eq!(mus[1].0, 1);
-    assert!((mus[1].1 - 1e-4).abs() < 1e-18, "mu after a success: {}", mus[1].1);
+    assert!(
+        (mus[1].1 - 1e-4).abs() < 1e-18,
+        "mu after a success: {}",
+        mus[1].1
+    );
     assert!(mus[1].2);
 }
 
 #[test]
 fn hopeless_problem_stops_at_mu_max_without_moving() {
-    let r = lm::minimize(&WrongGradient, None, &[0.0], &LmOptions::default(), no_progress)
-        .expect("valid problem");
+    let r = lm::minimize(
+        &WrongGradient,
+        None,
+        &[0.0],
+        &LmOptions::default(),
+        no_progress,
+    )
+    .expect("valid problem");
     assert_eq!(r.stop, StopReason::MuMax);
     assert_eq!(r.epochs, 1);
     assert_eq!(r.params, vec![0.0]);
@@ -214,7 +240,7 @@ fn validation_stop_returns_the_parameters_best_on_validation() {
     // Training points of one decay, validation points of another: fitting the first drives
     // the validation error up after a while, so validation must stop it.
     let t: Vec<f64> = (0..30).map(|i| i as f64 * 0.1).collect();
-    let y_train = t.iter().map(|&t| 2.0 * (-1.0 * t).exp()).collect();
+    let y_train = t.iter().map(|&t| 2.0 * (-t).exp()).collect();
     let y_val = t.iter().map(|&t| 1.2 * (-0.6 * t).exp()).collect();
     let train = ExpDecay::new(t.clone(), y_train, false);
     let val = ExpDecay::new(t, y_val, false);
@@ -240,7 +266,13 @@ fn validation_stop_returns_the_parameters_best_on_validation() {
 
 #[test]
 fn bad_arguments_are_reported() {
-    let e = lm::minimize(&Rosenbrock, None, &[1.0], &LmOptions::default(), no_progress);
+    let e = lm::minimize(
+        &Rosenbrock,
+        None,
+        &[1.0],
+        &LmOptions::default(),
+        no_progress,
+    );
     assert_eq!(
         e.expect_err("wrong length"),
         LmError::ParamCount {
@@ -257,7 +289,13 @@ fn bad_arguments_are_reported() {
         e,
         Err(LmError::InvalidOption { name: "mu_inc", .. })
     ));
-    let e = lm::minimize(&Rosenbrock, None, &[f64::NAN, 1.0], &LmOptions::default(), no_progress);
+    let e = lm::minimize(
+        &Rosenbrock,
+        None,
+        &[f64::NAN, 1.0],
+        &LmOptions::default(),
+        no_progress,
+    );
     assert!(matches!(e, Err(LmError::NonFiniteStart { .. })));
 }
 
@@ -316,9 +354,18 @@ fn same_optimum_as_the_levenberg_marquardt_crate() {
         p: Vector3::from_column_slice(&start),
         fit: ExpDecay::new(t, y, true),
     });
-    assert!(report.termination.was_successful(), "{:?}", report.termination);
+    assert!(
+        report.termination.was_successful(),
+        "{:?}",
+        report.termination
+    );
     for (a, b) in r.params.iter().zip(solved.p.iter()) {
-        assert!((a - b).abs() < 1e-6 * b.abs().max(1.0), "{:?} vs {:?}", r.params, solved.p);
+        assert!(
+            (a - b).abs() < 1e-6 * b.abs().max(1.0),
+            "{:?} vs {:?}",
+            r.params,
+            solved.p
+        );
     }
 }
 

@@ -32,7 +32,9 @@ fn points(n_inputs: usize) -> Vec<Vec<f64>> {
     (0..25)
         .map(|k| {
             (0..n_inputs)
-                .map(|i| offset[i] + scale[i] * (-0.1 + 1.2 * ((k * (7 + 3 * i)) % 25) as f64 / 24.0))
+                .map(|i| {
+                    offset[i] + scale[i] * (-0.1 + 1.2 * ((k * (7 + 3 * i)) % 25) as f64 / 24.0)
+                })
                 .collect()
         })
         .collect()
@@ -75,11 +77,19 @@ fn reference(m: &Mlp, x: &[f64]) -> f64 {
 
 #[test]
 fn eval_matches_an_independent_reference_of_the_layout() {
-    for (n_in, hidden) in [(1, vec![10]), (2, vec![13]), (2, vec![6, 5]), (3, vec![4, 3, 2])] {
+    for (n_in, hidden) in [
+        (1, vec![10]),
+        (2, vec![13]),
+        (2, vec![6, 5]),
+        (3, vec![4, 3, 2]),
+    ] {
         let m = net(n_in, &hidden, 7);
         for x in points(n_in) {
             let (y, r) = (m.eval(&x), reference(&m, &x));
-            assert!((y - r).abs() < 1e-13 * 50e-9, "{n_in} {hidden:?} {x:?}: {y} vs {r}");
+            assert!(
+                (y - r).abs() < 1e-13 * 50e-9,
+                "{n_in} {hidden:?} {x:?}: {y} vs {r}"
+            );
             let (yg, _) = m.eval_with_input_gradient(&x);
             assert_eq!(y.to_bits(), yg.to_bits());
         }
@@ -146,8 +156,8 @@ fn residual_is_normalised_output_minus_normalised_target() {
     let m = net(2, &[6], 5);
     let x = vec![vec![4e-9, 10e-9]];
     let t = [5e-9];
-    let problem = MlpLeastSquares::new(&m, &Samples::from_rows(&x, &t).expect("samples"))
-        .expect("problem");
+    let problem =
+        MlpLeastSquares::new(&m, &Samples::from_rows(&x, &t).expect("samples")).expect("problem");
     let out = m.output_norm();
     let expected = out.forward(m.eval(&x[0])) - out.forward(t[0]);
     assert!((problem.residual(0, m.params()) - expected).abs() < 1e-14);

@@ -76,7 +76,11 @@ fn two_input_network_fits_the_wall_within_two_percent() {
     let mean = values.iter().sum::<f64>() / n;
     let std = (values.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / n).sqrt();
     let nrmse = (sq / n).sqrt() / std;
-    eprintln!("normalised RMS error on the grid: {nrmse:.5}, stop {:?} after {} epochs", out.best().stop, out.best().epochs);
+    eprintln!(
+        "normalised RMS error on the grid: {nrmse:.5}, stop {:?} after {} epochs",
+        out.best().stop,
+        out.best().epochs
+    );
     assert!(nrmse < 0.02, "normalised RMS error {nrmse}");
 }
 
@@ -96,7 +100,13 @@ fn training_is_bitwise_deterministic_for_a_seed_whatever_the_threads() {
     let a = train_quick(2);
     let b = train_quick(2);
     let c = train_quick(1);
-    let bits = |o: &TrainOutcome| o.mlp.params().iter().map(|p| p.to_bits()).collect::<Vec<_>>();
+    let bits = |o: &TrainOutcome| {
+        o.mlp
+            .params()
+            .iter()
+            .map(|p| p.to_bits())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(bits(&a), bits(&c));
     assert_eq!(a.report.history, c.report.history);
@@ -150,25 +160,34 @@ fn physical_mse(m: &Mlp, s: &Samples, out_half_range: f64) -> f64 {
 fn warm_start_continues_from_the_given_network() {
     let training = wall_samples(1000, 7, 2);
     let validation = wall_samples(300, 8, 2);
-    let first = train(&training, Some(&validation), None, &quick_options(), |_| {})
-        .expect("trains");
+    let first =
+        train(&training, Some(&validation), None, &quick_options(), |_| {}).expect("trains");
     let again = TrainOptions {
         restarts: 1,
         ..quick_options()
     };
     let mut start = None;
-    let out = train(&training, Some(&validation), Some(&first.mlp), &again, |p| {
-        if p.record.epoch == 0 {
-            start = Some(p.record.train_mse);
-        }
-    })
+    let out = train(
+        &training,
+        Some(&validation),
+        Some(&first.mlp),
+        &again,
+        |p| {
+            if p.record.epoch == 0 {
+                start = Some(p.record.train_mse);
+            }
+        },
+    )
     .expect("trains");
     assert_eq!(out.restarts[0].seed, None);
     // Same data, same ranges: the warm start begins exactly where the first training ended.
     let half = first.mlp.output_norm().inverse_slope();
     let expected = physical_mse(&first.mlp, &training, half);
     let start = start.expect("epoch 0 reported");
-    assert!((start - expected).abs() <= 1e-9 * expected, "{start} vs {expected}");
+    assert!(
+        (start - expected).abs() <= 1e-9 * expected,
+        "{start} vs {expected}"
+    );
     assert!(out.best().train_mse <= start);
 }
 
@@ -216,7 +235,10 @@ fn warm_start_on_wider_data_widens_or_keeps_the_normalisation() {
     let half = widened.mlp.output_norm().inverse_slope();
     let expected = physical_mse(&first.mlp, &all, half);
     let start = start.expect("epoch 0 reported");
-    assert!((start - expected).abs() <= 1e-9 * expected, "{start} vs {expected}");
+    assert!(
+        (start - expected).abs() <= 1e-9 * expected,
+        "{start} vs {expected}"
+    );
 
     let kept = TrainOptions {
         warm_start_norm: WarmStartNorm::Keep,

@@ -381,9 +381,8 @@ pub fn minimize<P: LeastSquares + ?Sized>(
         }
     }
     let chunk = options.chunk_rows;
-    let val_mse = |p: &[f64]| {
-        validation.map(|v| sum_of_squares(v, p, chunk) / v.n_residuals() as f64)
-    };
+    let val_mse =
+        |p: &[f64]| validation.map(|v| sum_of_squares(v, p, chunk) / v.n_residuals() as f64);
     let grad_norm = |normal: &Normal| 2.0 * normal.jtr.norm() / n_res as f64;
 
     let mut params = initial.to_vec();
@@ -489,7 +488,11 @@ pub fn minimize<P: LeastSquares + ?Sized>(
     };
     let (best_params, best_epoch, train_mse, validation_mse) = best;
     Ok(LmReport {
-        params: if validation.is_some() { best_params } else { params },
+        params: if validation.is_some() {
+            best_params
+        } else {
+            params
+        },
         stop,
         epochs: epoch,
         best_epoch,

@@ -45,7 +45,9 @@ pub enum MlpError {
         layer: usize,
     },
     /// Too many hidden neurons in total.
-    #[error("network has {found} hidden neurons in total; at most {MAX_HIDDEN_NEURONS} are allowed")]
+    #[error(
+        "network has {found} hidden neurons in total; at most {MAX_HIDDEN_NEURONS} are allowed"
+    )]
     TooManyNeurons {
         /// Total asked for.
         found: usize,
@@ -435,7 +437,11 @@ impl Mlp {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut params = vec![0.0; layout.n_params()];
-        let mut active: Vec<bool> = input_norm.columns().iter().map(|c| !c.is_constant()).collect();
+        let mut active: Vec<bool> = input_norm
+            .columns()
+            .iter()
+            .map(|c| !c.is_constant())
+            .collect();
         let mut fan_in = layout.n_inputs;
         for (l, &s) in layout.hidden.iter().enumerate() {
             let p = layout.offsets[l];
@@ -794,7 +800,14 @@ mod tests {
                 let mut ws = Workspace::new();
                 let y = forward(&m.layout, &m.params, &u[..n_in], &mut ws.acts);
                 let mut ig = [0.0; 3];
-                backward(&m.layout, &m.params, &u[..n_in], &mut ws, None, Some(&mut ig[..n_in]));
+                backward(
+                    &m.layout,
+                    &m.params,
+                    &u[..n_in],
+                    &mut ws,
+                    None,
+                    Some(&mut ig[..n_in]),
+                );
                 let general = m.output_norm.inverse(y);
                 let (fast, fg) = m.eval_with_input_gradient(x);
                 assert_eq!(general.to_bits(), m.eval(x).to_bits());
@@ -802,7 +815,8 @@ mod tests {
                 let (portable, pg) = m.single_layer_portable::<true, MAX_INPUTS>(x);
                 assert_eq!(general.to_bits(), portable.to_bits());
                 for i in 0..n_in {
-                    let s = m.output_norm.inverse_slope() * m.input_norm.columns()[i].forward_slope();
+                    let s =
+                        m.output_norm.inverse_slope() * m.input_norm.columns()[i].forward_slope();
                     assert_eq!((ig[i] * s).to_bits(), fg[i].to_bits());
                     assert_eq!(fg[i].to_bits(), pg[i].to_bits());
                 }
@@ -817,9 +831,15 @@ mod tests {
         let l = Layout::new(1, &[4, 3]).expect("valid");
         assert_eq!(l.n_params(), (4 + 4) + (12 + 3) + (3 + 1));
         assert_eq!(l.layer_sizes(), vec![1, 4, 3, 1]);
-        assert!(matches!(Layout::new(0, &[3]), Err(MlpError::InputCount { .. })));
+        assert!(matches!(
+            Layout::new(0, &[3]),
+            Err(MlpError::InputCount { .. })
+        ));
         assert!(matches!(Layout::new(2, &[]), Err(MlpError::NoHiddenLayer)));
-        assert!(matches!(Layout::new(2, &[3, 0]), Err(MlpError::EmptyLayer { layer: 1 })));
+        assert!(matches!(
+            Layout::new(2, &[3, 0]),
+            Err(MlpError::EmptyLayer { layer: 1 })
+        ));
         assert!(matches!(
             Layout::new(2, &[200, 100]),
             Err(MlpError::TooManyNeurons { found: 300 })

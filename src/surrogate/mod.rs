@@ -6,8 +6,10 @@
 //! - [`mlp`]: the `feedforwardnet` (tansig hidden layers, linear output), `initnw`
 //!   initialisation, allocation-free evaluation with input gradient (for eq. 14 and 15);
 //! - [`lm`]: `trainlm`, a Levenberg-Marquardt solver generic over a least-squares problem;
-//! - [`train`]: `train` with several seeded restarts and warm start;
+//! - [`train`](mod@train): `train` with several seeded restarts and warm start;
 //! - [`model_file`]: the trained network saved as versioned, checksummed JSON.
+
+#![warn(missing_docs)]
 
 pub mod lm;
 pub mod mlp;

@@ -4,10 +4,10 @@
 //! The file holds: format name and version, the input and output channels (name, unit and
 //! the `mapminmax` range), the layer sizes `[inputs, hidden..., 1]`, the activations, the
 //! flat weights (layout in [`crate::surrogate::mlp`]), training metadata, and a checksum
-//! `sha256:<hex>` over the canonical form of everything else (compact JSON of the document
-//! with an empty checksum, fields in declaration order, floats in shortest round-trip form).
-//! The checksum is over content, not bytes: reformatting the file does not break it,
-//! changing any number does.
+//! `sha256:<hex>` over the canonical form of everything else ([`checksum_of`]: compact JSON
+//! with an empty checksum, object members sorted by key, numbers in shortest round-trip
+//! form). The checksum is over content, not bytes: reformatting the file or reordering its
+//! members does not break it, changing any value does.
 //!
 //! Loading checks, in this order: JSON syntax (a cut-off file is reported as truncated),
 //! format name, version, weights all finite numbers (JSON writers put NaN as `null`), the
@@ -50,7 +50,9 @@ pub enum ModelFileError {
         source: std::io::Error,
     },
     /// The JSON stops before the document is complete.
-    #[error("model file is truncated (JSON ends early at line {line}, column {column}); a complete JSON document is needed")]
+    #[error(
+        "model file is truncated (JSON ends early at line {line}, column {column}); a complete JSON document is needed"
+    )]
     Truncated {
         /// Line where the text ends.
         line: usize,
@@ -141,13 +143,65 @@ pub enum ModelFileError {
         found: usize,
     },
     /// The content does not hash to the stored checksum.
-    #[error("checksum mismatch: file says {stored}, content hashes to {computed}; the file was altered or corrupted")]
+    #[error(
+        "checksum mismatch: file says {stored}, content hashes to {computed}; the file was altered or corrupted"
+    )]
     Checksum {
         /// Checksum stored in the file.
         stored: String,
         /// Checksum of the content.
         computed: String,
     },
+}
+
+/// The checksum of a model file's JSON `value`: `sha256:` and the hex SHA-256 of its
+/// canonical text, i.e. compact JSON with the `checksum` member emptied, the members of
+/// every object sorted by key, and numbers in serde_json's shortest round-trip form.
+pub fn checksum_of(value: &serde_json::Value) -> String {
+    let mut text = String::new();
+    let mut v = value.clone();
+    if let Some(c) = v.get_mut("checksum") {
+        *c = serde_json::Value::String(String::new());
+    }
+    canonical(&v, &mut text);
+    let digest = Sha256::digest(text.as_bytes());
+    let mut hex = String::with_capacity(7 + 64);
+    hex.push_str("sha256:");
+    for b in digest.iter() {
+        hex.push_str(&format!("{b:02x}"));
+    }
+    hex
+}
+
+fn canonical(v: &serde_json::Value, out: &mut String) {
+    use serde_json::Value;
+    match v {
+        Value::Array(items) => {
+            out.push('[');
+            for (k, item) in items.iter().enumerate() {
+                if k > 0 {
+                    out.push(',');
+                }
+                canonical(item, out);
+            }
+            out.push(']');
+        }
+        Value::Object(map) => {
+            let mut keys: Vec<&String> = map.keys().collect();
+            keys.sort();
+            out.push('{');
+            for (k, key) in keys.into_iter().enumerate() {
+                if k > 0 {
+                    out.push(',');
+                }
+                out.push_str(&Value::String(key.clone()).to_string());
+                out.push(':');
+                canonical(&map[key], out);
+            }
+            out.push('}');
+        }
+        scalar => out.push_str(&scalar.to_string()),
+    }
 }
 
 /// Name and unit of a network input or output, given by the caller.
@@ -303,19 +357,9 @@ impl ModelFile {
 
     /// `sha256:<hex>` of the canonical content (this document with an empty checksum).
     pub fn content_checksum(&self) -> String {
-        let canonical = Self {
-            checksum: String::new(),
-            ..self.clone()
-        };
-        // Serialising plain data (strings, numbers, options) into memory cannot fail.
-        let bytes = serde_json::to_vec(&canonical).unwrap_or_default();
-        let digest = Sha256::digest(&bytes);
-        let mut hex = String::with_capacity(7 + 64);
-        hex.push_str("sha256:");
-        for b in digest.iter() {
-            hex.push_str(&format!("{b:02x}"));
-        }
-        hex
+        // Serialising plain data (strings, numbers, options) into a Value cannot fail.
+        let value = serde_json::to_value(self).unwrap_or(serde_json::Value::Null);
+        checksum_of(&value)
     }
 
     /// The network described, after the consistency checks of loading (checksum excepted).
@@ -378,14 +422,18 @@ impl ModelFile {
             .map(scaler)
             .collect::<Result<Vec<_>, _>>()?;
         let output = scaler(&self.output)?;
-        Mlp::new(layout, self.weights.clone(), Normaliser::new(inputs), output).map_err(|e| {
-            match e {
-                MlpError::NonFinite { index, value } => ModelFileError::NonFiniteWeight {
-                    index,
-                    found: value.to_string(),
-                },
-                other => bad(other.to_string()),
-            }
+        Mlp::new(
+            layout,
+            self.weights.clone(),
+            Normaliser::new(inputs),
+            output,
+        )
+        .map_err(|e| match e {
+            MlpError::NonFinite { index, value } => ModelFileError::NonFiniteWeight {
+                index,
+                found: value.to_string(),
+            },
+            other => bad(other.to_string()),
         })
     }
 
@@ -435,13 +483,13 @@ impl ModelFile {
                 }
             }
         }
+        let computed = checksum_of(&value);
         let file: Self =
             serde_path_to_error::deserialize(value).map_err(|e| ModelFileError::Schema {
                 path: e.path().to_string(),
                 message: e.inner().to_string(),
             })?;
         file.to_mlp()?;
-        let computed = file.content_checksum();
         if computed != file.checksum {
             return Err(ModelFileError::Checksum {
                 stored: file.checksum,

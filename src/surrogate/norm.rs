@@ -14,7 +14,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NormError {
     /// There was no value to fit a range on.
-    #[error("cannot fit a normalisation on an empty column (column {column}); at least one value is needed")]
+    #[error(
+        "cannot fit a normalisation on an empty column (column {column}); at least one value is needed"
+    )]
     Empty {
         /// Index of the column.
         column: usize,
@@ -38,7 +40,9 @@ pub enum NormError {
         max: f64,
     },
     /// A flat row-major table whose length is not a multiple of its row width.
-    #[error("table of {len} values does not split into rows of {width}; the length must be a non-zero multiple of the width")]
+    #[error(
+        "table of {len} values does not split into rows of {width}; the length must be a non-zero multiple of the width"
+    )]
     Shape {
         /// Number of values.
         len: usize,
@@ -303,6 +307,12 @@ mod tests {
     fn flat_table_is_fitted_per_column() {
         let n = Normaliser::fit_flat(&[0.0, 10.0, 1.0, 30.0], 2).expect("valid");
         assert_eq!(n.ranges()[0], Range { min: 0.0, max: 1.0 });
-        assert_eq!(n.ranges()[1], Range { min: 10.0, max: 30.0 });
+        assert_eq!(
+            n.ranges()[1],
+            Range {
+                min: 10.0,
+                max: 30.0
+            }
+        );
     }
 }

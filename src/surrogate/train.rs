@@ -59,7 +59,10 @@ pub enum DataError {
         value: f64,
     },
     /// Rows of zero width, or more inputs than a network takes.
-    #[error("rows have {found} inputs; between 1 and {} are allowed", super::mlp::MAX_INPUTS)]
+    #[error(
+        "rows have {found} inputs; between 1 and {} are allowed",
+        super::mlp::MAX_INPUTS
+    )]
     InputCount {
         /// Row width.
         found: usize,
@@ -468,8 +471,7 @@ pub fn train(
             (0, Some(m)) => (m.renormalised(input_norm.clone(), output_norm)?, None),
             _ => {
                 let seed = options.seed.wrapping_add(k as u64);
-                let m =
-                    Mlp::nguyen_widrow(layout.clone(), input_norm.clone(), output_norm, seed)?;
+                let m = Mlp::nguyen_widrow(layout.clone(), input_norm.clone(), output_norm, seed)?;
                 (m, Some(seed))
             }
         };
@@ -503,9 +505,9 @@ pub fn train(
             validation_rmse: report.validation_mse.map(|v| v.sqrt() * half),
         });
         let score = report.validation_mse.unwrap_or(report.train_mse);
-        let better = best.as_ref().is_none_or(|(_, _, b)| {
-            score < b.validation_mse.unwrap_or(b.train_mse)
-        });
+        let better = best
+            .as_ref()
+            .is_none_or(|(_, _, b)| score < b.validation_mse.unwrap_or(b.train_mse));
         if better {
             let mut mlp = start;
             mlp.set_params(report.params.clone())?;
