@@ -235,7 +235,7 @@ impl Workspace {
 
 /// Forward pass in normalised units; the hidden activations are left in `acts`, layer after
 /// layer. Returns the normalised output.
-#[inline]
+#[inline(always)]
 fn forward(layout: &Layout, params: &[f64], u: &[f64], acts: &mut [f64]) -> f64 {
     let mut start = 0; // start of the previous layer's activations in `acts`
     let mut a_off = 0;
@@ -266,7 +266,7 @@ fn forward(layout: &Layout, params: &[f64], u: &[f64], acts: &mut [f64]) -> f64 
 
 /// Backward pass after [`forward`]: if `grad` is given, fills it with d out / d params; if
 /// `input_grad` is given, fills it with d out / d u (normalised units).
-#[inline]
+#[inline(always)]
 fn backward(
     layout: &Layout,
     params: &[f64],
@@ -330,6 +330,179 @@ fn backward(
             return;
         }
         end = start;
+    }
+}
+
+/// One hidden layer from packed parameters (see `Mlp::packed`), neurons `LANES` at a time,
+/// in normalised units; `n <= N` inputs in `u`. Returns the output and, if `IN_GRAD`,
+/// d out / d u; fills `param_grad` (flat parameter layout, `h` hidden neurons) if given.
+/// Same operations in the same order as [`forward`] and [`backward`], so the results are
+/// bitwise equal to the general path (padding neurons only add exact zeros).
+#[inline(always)]
+fn packed_pass<const IN_GRAD: bool, const N: usize>(
+    packed: &[f64],
+    n: usize,
+    u: &[f64; N],
+    mut param_grad: Option<(&mut [f64], usize)>,
+) -> (f64, [f64; N]) {
+    let stride = (n + 2) * LANES;
+    let (blocks, b_out) = packed.split_at(packed.len() - 1);
+    let mut acc = [0.0; LANES];
+    let mut gacc = [[0.0; LANES]; N];
+    for (b, blk) in blocks.chunks_exact(stride).enumerate() {
+        let (w_in, rest) = blk.split_at(n * LANES);
+        let (bias, w_out) = rest.split_at(LANES);
+        let mut a = [0.0; LANES];
+        a.copy_from_slice(bias);
+        for (wi, &ui) in w_in.chunks_exact(LANES).zip(&u[..n]) {
+            for k in 0..LANES {
+                a[k] += wi[k] * ui;
+            }
+        }
+        for ak in a.iter_mut() {
+            *ak = tansig(*ak);
+        }
+        for k in 0..LANES {
+            acc[k] += w_out[k] * a[k];
+        }
+        if IN_GRAD || param_grad.is_some() {
+            let mut d = [0.0; LANES];
+            for k in 0..LANES {
+                d[k] = w_out[k] * (1.0 - a[k] * a[k]);
+            }
+            if IN_GRAD {
+                for (gi, wi) in gacc[..n].iter_mut().zip(w_in.chunks_exact(LANES)) {
+                    for k in 0..LANES {
+                        gi[k] += wi[k] * d[k];
+                    }
+                }
+            }
+            if let Some((g, h)) = param_grad.as_mut() {
+                let h = *h;
+                let j0 = b * LANES;
+                let len = LANES.min(h - j0);
+                for (i, &ui) in u[..n].iter().enumerate() {
+                    for (gk, dk) in g[i * h + j0..i * h + j0 + len].iter_mut().zip(&d) {
+                        *gk = dk * ui;
+                    }
+                }
+                g[n * h + j0..n * h + j0 + len].copy_from_slice(&d[..len]);
+                g[n * h + h + j0..n * h + h + j0 + len].copy_from_slice(&a[..len]);
+            }
+        }
+    }
+    if let Some((g, h)) = param_grad {
+        g[n * h + 2 * h] = 1.0;
+    }
+    let mut grad = [0.0; N];
+    if IN_GRAD {
+        for (g, ga) in grad.iter_mut().zip(&gacc) {
+            *g = reduce(ga);
+        }
+    }
+    (b_out[0] + reduce(&acc), grad)
+}
+
+/// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row
+/// into `out`); with `jacobian`, also the rows of d out / d params (row-major). This is the
+/// trainer's inner loop; it picks the AVX2 build once per call if the CPU has it (same bits).
+pub(crate) fn batch(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the function only needs AVX2, which the CPU was just found to have.
+        unsafe { batch_avx2(layout, params, inputs, out, jacobian) };
+        return;
+    }
+    batch_portable(layout, params, inputs, out, jacobian);
+}
+
+/// [`batch_portable`] compiled for AVX2, without FMA (same rounding, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn batch_avx2(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    batch_portable(layout, params, inputs, out, jacobian);
+}
+
+#[inline(always)]
+fn batch_portable(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    let n = layout.n_inputs;
+    if layout.hidden.len() == 1 {
+        let packed = pack(layout, params);
+        match n {
+            1 => batch_packed::<1>(layout, &packed, inputs, out, jacobian),
+            2 => batch_packed::<2>(layout, &packed, inputs, out, jacobian),
+            _ => batch_packed::<MAX_INPUTS>(layout, &packed, inputs, out, jacobian),
+        }
+        return;
+    }
+    let mut ws = Workspace::new();
+    match jacobian {
+        Some(jac) => {
+            for ((o, u), g) in out
+                .iter_mut()
+                .zip(inputs.chunks_exact(n))
+                .zip(jac.chunks_exact_mut(layout.n_params()))
+            {
+                *o = forward(layout, params, u, &mut ws.acts);
+                backward(layout, params, u, &mut ws, Some(g), None);
+            }
+        }
+        None => {
+            for (o, u) in out.iter_mut().zip(inputs.chunks_exact(n)) {
+                *o = forward(layout, params, u, &mut ws.acts);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn batch_packed<const N: usize>(
+    layout: &Layout,
+    packed: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    let n = layout.n_inputs;
+    let h = layout.hidden[0];
+    let row = |x: &[f64]| {
+        let mut u = [0.0; N];
+        u[..n].copy_from_slice(x);
+        u
+    };
+    match jacobian {
+        Some(jac) => {
+            for ((o, x), g) in out
+                .iter_mut()
+                .zip(inputs.chunks_exact(n))
+                .zip(jac.chunks_exact_mut(layout.n_params()))
+            {
+                *o = packed_pass::<false, N>(packed, n, &row(x), Some((g, h))).0;
+            }
+        }
+        None => {
+            for (o, x) in out.iter_mut().zip(inputs.chunks_exact(n)) {
+                *o = packed_pass::<false, N>(packed, n, &row(x), None).0;
+            }
+        }
     }
 }
 
@@ -683,9 +856,7 @@ impl Mlp {
         self.single_layer_portable::<GRAD, N>(x)
     }
 
-    /// Neurons `LANES` at a time from the packed parameters, nothing on the stack but a few
-    /// lanes. Same summation order as [`forward`] and [`backward`], so the results are
-    /// bitwise equal to the general path (padding neurons add exact zeros).
+    /// Normalises the input, runs [`packed_pass`], maps the results to physical units.
     #[inline(always)]
     fn single_layer_portable<const GRAD: bool, const N: usize>(
         &self,
@@ -696,46 +867,15 @@ impl Mlp {
         for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(self.input_norm.columns()) {
             *ui = c.forward(xi);
         }
-        let stride = (n + 2) * LANES;
-        let (blocks, b_out) = self.packed.split_at(self.packed.len() - 1);
-        let mut acc = [0.0; LANES];
-        let mut gacc = [[0.0; LANES]; N];
-        for blk in blocks.chunks_exact(stride) {
-            let (w_in, rest) = blk.split_at(n * LANES);
-            let (bias, w_out) = rest.split_at(LANES);
-            let mut a = [0.0; LANES];
-            a.copy_from_slice(bias);
-            for (wi, &ui) in w_in.chunks_exact(LANES).zip(&u[..n]) {
-                for k in 0..LANES {
-                    a[k] += wi[k] * ui;
-                }
-            }
-            for ak in a.iter_mut() {
-                *ak = tansig(*ak);
-            }
-            for k in 0..LANES {
-                acc[k] += w_out[k] * a[k];
-            }
-            if GRAD {
-                let mut d = [0.0; LANES];
-                for k in 0..LANES {
-                    d[k] = w_out[k] * (1.0 - a[k] * a[k]);
-                }
-                for (gi, wi) in gacc[..n].iter_mut().zip(w_in.chunks_exact(LANES)) {
-                    for k in 0..LANES {
-                        gi[k] += wi[k] * d[k];
-                    }
-                }
-            }
-        }
+        let (y, g) = packed_pass::<GRAD, N>(&self.packed, n, &u, None);
         let mut grad = [0.0; N];
         if GRAD {
             let out_slope = self.output_norm.inverse_slope();
-            for ((g, ga), c) in grad.iter_mut().zip(&gacc).zip(self.input_norm.columns()) {
-                *g = reduce(ga) * (out_slope * c.forward_slope());
+            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(self.input_norm.columns()) {
+                *gp = gn * (out_slope * c.forward_slope());
             }
         }
-        (self.output_norm.inverse(b_out[0] + reduce(&acc)), grad)
+        (self.output_norm.inverse(y), grad)
     }
 
     /// Network output in normalised units for a normalised input, by the general (any depth)
@@ -820,6 +960,36 @@ mod tests {
                     assert_eq!((ig[i] * s).to_bits(), fg[i].to_bits());
                     assert_eq!(fg[i].to_bits(), pg[i].to_bits());
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn batch_equals_general_path_bitwise() {
+        for (n_in, hidden) in [
+            (1, vec![9]),
+            (2, vec![8]),
+            (2, vec![13]),
+            (3, vec![5]),
+            (2, vec![4, 3]),
+        ] {
+            let m = net(&hidden, n_in, 3);
+            let inputs: Vec<f64> = (0..7 * n_in)
+                .map(|k| -1.1 + 0.37 * k as f64 % 2.2)
+                .collect();
+            let np = m.layout.n_params();
+            let (mut out, mut jac) = (vec![0.0; 7], vec![0.0; 7 * np]);
+            batch(&m.layout, &m.params, &inputs, &mut out, Some(&mut jac));
+            let mut out2 = vec![0.0; 7];
+            batch_portable(&m.layout, &m.params, &inputs, &mut out2, None);
+            let mut ws = Workspace::new();
+            for r in 0..7 {
+                let u = &inputs[r * n_in..(r + 1) * n_in];
+                let mut g = vec![0.0; np];
+                let y = Mlp::forward_normalised(&m.layout, &m.params, u, &mut ws, Some(&mut g));
+                assert_eq!(y.to_bits(), out[r].to_bits());
+                assert_eq!(y.to_bits(), out2[r].to_bits());
+                assert_eq!(g, jac[r * np..(r + 1) * np].to_vec(), "{hidden:?} row {r}");
             }
         }
     }

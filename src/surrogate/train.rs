@@ -18,7 +18,7 @@
 use std::ops::Range;
 
 use super::lm::{self, EpochRecord, LeastSquares, LmError, LmOptions, LmReport, StopReason};
-use super::mlp::{Layout, Mlp, MlpError, Workspace};
+use super::mlp::{self, Layout, Mlp, MlpError, Workspace};
 use super::norm::{MinMaxScaler, NormError, Normaliser};
 
 /// Errors in a dataset.
@@ -266,10 +266,11 @@ impl LeastSquares for MlpLeastSquares {
     }
 
     fn residuals(&self, rows: Range<usize>, params: &[f64], out: &mut [f64]) {
-        let mut ws = Workspace::new();
-        for (o, i) in out.iter_mut().zip(rows) {
-            *o = Mlp::forward_normalised(&self.layout, params, self.u(i), &mut ws, None)
-                - self.targets[i];
+        let n = self.layout.n_inputs();
+        let inputs = &self.inputs[rows.start * n..rows.end * n];
+        mlp::batch(&self.layout, params, inputs, out, None);
+        for (o, t) in out.iter_mut().zip(&self.targets[rows]) {
+            *o -= t;
         }
     }
 
@@ -280,15 +281,11 @@ impl LeastSquares for MlpLeastSquares {
         residuals: &mut [f64],
         jacobian: &mut [f64],
     ) {
-        let mut ws = Workspace::new();
-        let n = self.layout.n_params();
-        for ((r, g), i) in residuals
-            .iter_mut()
-            .zip(jacobian.chunks_exact_mut(n))
-            .zip(rows)
-        {
-            *r = Mlp::forward_normalised(&self.layout, params, self.u(i), &mut ws, Some(g))
-                - self.targets[i];
+        let n = self.layout.n_inputs();
+        let inputs = &self.inputs[rows.start * n..rows.end * n];
+        mlp::batch(&self.layout, params, inputs, residuals, Some(jacobian));
+        for (r, t) in residuals.iter_mut().zip(&self.targets[rows]) {
+            *r -= t;
         }
     }
 }
