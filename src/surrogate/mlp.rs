@@ -405,7 +405,8 @@ fn packed_pass<const IN_GRAD: bool, const N: usize>(
 
 /// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row
 /// into `out`); with `jacobian`, also the rows of d out / d params (row-major). This is the
-/// trainer's inner loop; it picks the AVX2 build once per call if the CPU has it (same bits).
+/// trainer's inner loop; it picks the AVX-512F or AVX2 build once per call if the CPU has it
+/// (no FMA in any build, so all give the same bits).
 pub(crate) fn batch(
     layout: &Layout,
     params: &[f64],
@@ -414,11 +415,31 @@ pub(crate) fn batch(
     jacobian: Option<&mut [f64]>,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the function only needs AVX2, which the CPU was just found to have.
-        unsafe { batch_avx2(layout, params, inputs, out, jacobian) };
-        return;
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the function only needs AVX-512F, which the CPU was just found to have.
+            unsafe { batch_avx512(layout, params, inputs, out, jacobian) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the function only needs AVX2, which the CPU was just found to have.
+            unsafe { batch_avx2(layout, params, inputs, out, jacobian) };
+            return;
+        }
     }
+    batch_portable(layout, params, inputs, out, jacobian);
+}
+
+/// [`batch_portable`] compiled for AVX-512F, without FMA (same rounding, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn batch_avx512(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
     batch_portable(layout, params, inputs, out, jacobian);
 }
 
@@ -778,8 +799,8 @@ impl Mlp {
             }
         } else {
             let u = self.normalise_input(x);
-            let mut ws = Workspace::new();
-            let y = forward(&self.layout, &self.params, &u[..x.len()], &mut ws.acts);
+            let mut acts = [0.0; MAX_HIDDEN_NEURONS];
+            let y = forward(&self.layout, &self.params, &u[..x.len()], &mut acts);
             self.output_norm.inverse(y)
         }
     }
@@ -836,15 +857,28 @@ impl Mlp {
     }
 
     /// One hidden layer: output and (if `GRAD`) input gradient, physical units, for `N`
-    /// inputs (`N == MAX_INPUTS` serves any count up to it). Picks the AVX2 build if the CPU
-    /// has it.
+    /// inputs (`N == MAX_INPUTS` serves any count up to it). Picks an AVX-512F or AVX2 build
+    /// if the CPU has it (no FMA in any build, so all give the same bits).
     #[inline(always)]
     fn single_layer<const GRAD: bool, const N: usize>(&self, x: &[f64]) -> (f64, [f64; N]) {
+        #[cfg(target_arch = "x86_64")]
+        if !GRAD && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the function only needs AVX-512F, which the CPU was just found to have.
+            return unsafe { self.single_layer_avx512::<GRAD, N>(x) };
+        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the function only needs AVX2, which the CPU was just found to have.
             return unsafe { self.single_layer_avx2::<GRAD, N>(x) };
         }
+        self.single_layer_portable::<GRAD, N>(x)
+    }
+
+    /// [`Mlp::single_layer_portable`] compiled for AVX-512F (used without the gradient only:
+    /// with it, this build measured slower than AVX2). No FMA, same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn single_layer_avx512<const GRAD: bool, const N: usize>(&self, x: &[f64]) -> (f64, [f64; N]) {
         self.single_layer_portable::<GRAD, N>(x)
     }
 
