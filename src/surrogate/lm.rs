@@ -14,7 +14,9 @@
 //! Determinism: the samples are cut into chunks of a fixed number of rows
 //! ([`LmOptions::chunk_rows`]); rayon works on the chunks in parallel, each with its own
 //! accumulator, and the chunk results are summed in chunk order. The result is therefore the
-//! same bits whatever the number of threads or their scheduling.
+//! same bits whatever the number of threads or their scheduling. (`J^T J` is formed by
+//! nalgebra's matrix product, whose `matrixmultiply` kernels are chosen by CPU features and may
+//! use FMA: bitwise equality holds on one kind of CPU, not across kinds.)
 //!
 //! The gradient norm reported and tested against `min_grad` is that of the training mse,
 //! `|2 J^T r / N|`, so it does not grow with the number of samples.
