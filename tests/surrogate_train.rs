@@ -289,3 +289,27 @@ fn bad_datasets_are_refused() {
         Err(DataError::Length { .. })
     ));
 }
+
+#[test]
+fn mlp_training_error_never_rises_between_epochs() {
+    for seed in 0..4 {
+        let training = wall_samples(600, 20 + seed, 2);
+        let validation = wall_samples(200, 40 + seed, 2);
+        let options = TrainOptions {
+            restarts: 1,
+            seed,
+            hidden: vec![6, 4],
+            ..quick_options()
+        };
+        let mut history = Vec::new();
+        train(&training, Some(&validation), None, &options, |p| {
+            history.push(*p.record)
+        })
+        .expect("trains");
+        assert!(history.len() > 2);
+        for w in history.windows(2) {
+            assert!(w[1].train_mse <= w[0].train_mse, "{:?} -> {:?}", w[0], w[1]);
+            assert_eq!(w[1].accepted, w[1].train_mse < w[0].train_mse);
+        }
+    }
+}
