@@ -42,3 +42,69 @@ fn slave_sample_in_contact(bencher: divan::Bencher) {
 fn default_run_3_s() -> usize {
     run_indentation(&Scenario::default()).rows.len()
 }
+
+/// The whole default run with adaptive damping (the stability machinery on every sample).
+#[divan::bench(sample_count = 20)]
+fn default_run_3_s_adaptive() -> usize {
+    let s = Scenario::load(None, &["damping.mode=adaptive".into()]).unwrap();
+    run_indentation(&s).rows.len()
+}
+
+/// Miller's alpha and b* for one sample on the AFM environment in contact.
+#[divan::bench]
+fn alpha_and_damping_afm_in_contact(bencher: divan::Bencher) {
+    use nanotele::control::damping::{DampingMode, LocalController};
+    use nanotele::passivity::miller::{FiniteDifference, alpha};
+    let s = Scenario::default();
+    let mut env = AfmEnvironment::new(&s);
+    for k in 0..2000 {
+        env.step(0.029 * (k as f64 / 1500.0).min(1.0), 0.0).unwrap();
+    }
+    let c = LocalController {
+        mode: DampingMode::Adaptive,
+        fixed: 0.0,
+        delta_available: 0.01,
+        margin_fraction: 0.1,
+        cap: 5.0,
+    };
+    let fd = FiniteDifference::default();
+    bencher.bench_local(|| {
+        let a = alpha(
+            |x, v| env.probe(x, v),
+            divan::black_box(0.029),
+            0.0,
+            1e-3,
+            &fd,
+        )
+        .unwrap();
+        c.damping(a.alpha_n_s_per_m)
+    });
+}
+
+/// Miller's alpha and b* for one sample on the linear wall.
+#[divan::bench]
+fn alpha_and_damping_wall(bencher: divan::Bencher) {
+    use nanotele::control::damping::{DampingMode, LocalController};
+    use nanotele::environment::wall::WallEnvironment;
+    use nanotele::passivity::miller::{FiniteDifference, alpha};
+    let env = WallEnvironment::new(&Scenario::default().wall);
+    let c = LocalController {
+        mode: DampingMode::Adaptive,
+        fixed: 0.0,
+        delta_available: 0.01,
+        margin_fraction: 0.1,
+        cap: 5.0,
+    };
+    let fd = FiniteDifference::default();
+    bencher.bench_local(|| {
+        let a = alpha(
+            |x, v| env.probe(x, v),
+            divan::black_box(0.02),
+            0.01,
+            1e-3,
+            &fd,
+        )
+        .unwrap();
+        c.damping(a.alpha_n_s_per_m)
+    });
+}
