@@ -396,7 +396,7 @@ pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
             .map(|r| r.injected_damping_n_s_per_m)
             .sum::<f64>()
             / nrows,
-        dissipated_by_injection_j: -e_inj,
+        dissipated_by_injection_j: 0.0 - e_inj, // not -e_inj: no "-0" in outputs
         first_contact_s: first_contact,
         last_pull_off_s: last_pull_off,
         phases: task.transitions.clone(),
