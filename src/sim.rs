@@ -43,8 +43,12 @@ pub struct LoopOutput {
     pub environment_input: f64,
 }
 
+/// A model of the environment, psi as the force on the device F(x, v) [N], that supplies
+/// Miller's alpha instead of the environment's own probe (the hybrid architecture: the physics
+/// is rendered, a learned psi says how active it is).
+pub type AlphaModel = Box<dyn Fn(f64, f64) -> f64 + Send>;
+
 /// One sample of the controller side of the haptic loop.
-#[derive(Debug, Clone)]
 pub struct HapticLoop<E: Environment> {
     /// The environment.
     pub env: E,
@@ -53,6 +57,7 @@ pub struct HapticLoop<E: Environment> {
     controller: LocalController,
     coupling: Option<VirtualCoupling>,
     fd: FiniteDifference,
+    alpha_model: Option<AlphaModel>,
 }
 
 impl<E: Environment> HapticLoop<E> {
@@ -76,7 +81,15 @@ impl<E: Environment> HapticLoop<E> {
                 .enabled
                 .then(|| VirtualCoupling::new(delta, t, s.coupling.max_iterations)),
             fd: FiniteDifference::default(),
+            alpha_model: None,
         }
+    }
+
+    /// Take Miller's alpha from `model` (force on the device F(x, v) [N]) instead of the
+    /// environment's probe.
+    pub fn with_alpha_model(mut self, model: AlphaModel) -> Self {
+        self.alpha_model = Some(model);
+        self
     }
 
     /// The local controller.
@@ -148,6 +161,10 @@ pub struct Row {
     pub tip_force_n: f64,
     /// Force of the environment side on the device along +x [N].
     pub rendered_force_n: f64,
+    /// Force the physics AFM chain renders for the same input [N] (equal to the rendered
+    /// force on the AFM environment; the reference when a surrogate is rendered; NaN without
+    /// a physics chain).
+    pub reference_force_n: f64,
     /// Injected damping force -b* v [N].
     pub injected_force_n: f64,
     /// Total force commanded to the device [N] (held over the sample).
@@ -283,6 +300,11 @@ pub fn run_indentation(s: &Scenario) -> Run {
 
 /// Run the scenario's task on any environment.
 pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
+    run_loop(s, HapticLoop::new(s, env))
+}
+
+/// Run the scenario's task through a prepared loop (e.g. one with an alpha model).
+pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
     let t = s.period_s();
     let n = (s.task.duration_s / t).round() as usize;
     let x0 = s.device.initial_position_m;
@@ -291,7 +313,6 @@ pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
         step: s.device.encoder_step_m,
     };
     let mut task = IndentationTask::new(s.task, x0);
-    let mut lp = HapticLoop::new(s, env);
     let push = s.operator.push_n;
     let mut rows = Vec::with_capacity(n);
     let (mut e_env, mut e_op, mut e_inj) = (0.0, 0.0, 0.0);
@@ -345,6 +366,7 @@ pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
             tip_surface_distance_m: rec.tip_surface_distance_m,
             tip_force_n: rec.tip_force_n,
             rendered_force_n: out.environment_force,
+            reference_force_n: rec.reference_force_n,
             injected_force_n: out.injected_force,
             device_force_n: out.force,
             operator_force_n: f_hand,

@@ -92,6 +92,7 @@ impl Environment for AfmEnvironment {
             tip_force_n: self.last.tip_force,
             tip_force_range_n: (self.last.min_tip_force, self.last.max_tip_force),
             contact_changes: self.last.contact_changes,
+            reference_force_n: self.modification.rendered(self.last.tip_force),
         }
     }
 }

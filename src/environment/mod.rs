@@ -6,6 +6,7 @@
 pub mod afm;
 pub mod curve;
 pub mod force_modification;
+pub mod shadow;
 pub mod wall;
 
 /// An environment failed: its state left physical bounds.
@@ -36,6 +37,9 @@ pub struct EnvironmentRecord {
     pub tip_force_range_n: (f64, f64),
     /// Contact changes inside the last sample.
     pub contact_changes: u32,
+    /// Force the physics AFM chain renders for the same input [N] (the reference for the felt
+    /// force; NaN where there is no physics chain).
+    pub reference_force_n: f64,
 }
 
 impl EnvironmentRecord {
@@ -50,6 +54,7 @@ impl EnvironmentRecord {
             tip_force_n: f64::NAN,
             tip_force_range_n: (f64::NAN, f64::NAN),
             contact_changes: 0,
+            reference_force_n: f64::NAN,
         }
     }
 }
