@@ -146,8 +146,10 @@ where
         .x_label_formatter(&|v| tick(*v))
         .draw()
         .map_err(|e| e.to_string())?;
-    for s in &fig.spans {
+    for (k, s) in fig.spans.iter().enumerate() {
         let c = SPAN[s.colour % SPAN.len()];
+        // stagger the labels so that neighbouring narrow spans stay readable
+        let y_text = y1 - (k % 3) as f64 * 0.05 * (y1 - y0);
         chart
             .draw_series(std::iter::once(Rectangle::new(
                 [(s.from.max(x0), y0), (s.to.min(x1), y1)],

@@ -2,6 +2,8 @@
 //! temporary name in the same folder and rename), and the run's files.
 
 pub mod figure;
+pub mod html;
+pub mod run_figures;
 
 use crate::environment::force_modification::ForceModification;
 use crate::scenario::Scenario;
