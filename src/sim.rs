@@ -64,7 +64,7 @@ impl<E: Environment> HapticLoop<E> {
     /// The loop of a scenario around environment `env`.
     pub fn new(s: &Scenario, env: E) -> Self {
         let t = s.period_s();
-        let delta = s.device.damping_n_s_per_m + s.damping.operator_lower_bound_n_s_per_m;
+        let delta = delta_available(s);
         Self {
             env,
             period: t,
@@ -131,6 +131,29 @@ impl<E: Environment> HapticLoop<E> {
             force: environment_force + injected_force,
             environment_input: input,
         })
+    }
+}
+
+/// The dissipation available without injection, delta_available [N s/m], computed (not typed
+/// in) from the blocks' transfer functions: the OSP index of the device admittance
+/// 1/(m_m s + b_m), or, when a lower bound of the operator's damping is counted, of the device
+/// in feedback with the arm impedance (m_h s^2 + b_lb s + k_h)/s (appendix II, lemma 6). Falls
+/// back to the sum of the dampings if the frequency-domain test fails.
+pub fn delta_available(s: &Scenario) -> f64 {
+    use crate::passivity::{lemmas::operator_device_dissipation, tf::Tf};
+    let (m, b) = (s.device.mass_kg, s.device.damping_n_s_per_m);
+    let lb = s.damping.operator_lower_bound_n_s_per_m;
+    let fallback = b + lb;
+    let device = match Tf::mass_damper(m, b) {
+        Ok(d) => d,
+        Err(_) => return fallback,
+    };
+    if lb > 0.0 {
+        Tf::mass_spring_damper_impedance(s.operator.mass_kg, lb, s.operator.stiffness_n_per_m)
+            .and_then(|z| operator_device_dissipation(&device, &z))
+            .map_or(fallback, |d| d.delta)
+    } else {
+        device.osp_index().map_or(fallback, |i| i.value)
     }
 }
 
@@ -253,6 +276,9 @@ pub struct Summary {
     pub energy_generated_j: f64,
     /// Largest Miller alpha over the run [N s/m].
     pub alpha_max: f64,
+    /// Dissipation counted as available without injection, from the blocks' transfer
+    /// functions [N s/m].
+    pub delta_available_n_s_per_m: f64,
     /// Largest injected damping [N s/m].
     pub injected_damping_max: f64,
     /// Mean injected damping over all samples [N s/m].
@@ -412,6 +438,7 @@ pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
         device_energy_in_j: e_env,
         energy_generated_j: generated,
         alpha_max: fold(|r| r.alpha_n_s_per_m, f64::NEG_INFINITY, f64::max),
+        delta_available_n_s_per_m: lp.controller().delta_available,
         injected_damping_max: fold(|r| r.injected_damping_n_s_per_m, 0.0, f64::max),
         injected_damping_mean: rows
             .iter()
@@ -471,5 +498,29 @@ fn stability(
         early_oscillation_rms_m_per_s: early,
         last_oscillation_rms_m_per_s: last,
         no_sustained_oscillation: !sustained,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delta_available_is_computed_from_the_blocks() {
+        // device alone: OSP index of 1/(m s + b) is b
+        let s = Scenario::default();
+        assert!(
+            (delta_available(&s) - 0.01).abs() < 1e-6 * 0.01,
+            "{}",
+            delta_available(&s)
+        );
+        // with 2 N s/m of the grip counted: b + b_lb (lemma 6, exact for this pair)
+        let s =
+            Scenario::load(None, &["damping.operator_lower_bound_n_s_per_m=2.0".into()]).unwrap();
+        assert!(
+            (delta_available(&s) - 2.01).abs() < 1e-3 * 2.01,
+            "{}",
+            delta_available(&s)
+        );
     }
 }

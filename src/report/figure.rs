@@ -159,7 +159,7 @@ where
         chart
             .draw_series(std::iter::once(Text::new(
                 s.label.clone(),
-                (s.from.max(x0), y1),
+                (s.from.max(x0), y_text),
                 ("sans-serif", 13),
             )))
             .map_err(|e| e.to_string())?;

@@ -69,13 +69,18 @@ pub struct FigureRef {
 impl FigureRef {
     /// Load a rendered figure (PNG bytes embedded).
     pub fn load(title: &str, caption: &str, png: &Path, svg: &Path) -> Result<Self, OutputError> {
-        let bytes = std::fs::read(png)
-            .map_err(|source| OutputError::Io { path: png.display().to_string(), source })?;
+        let bytes = std::fs::read(png).map_err(|source| OutputError::Io {
+            path: png.display().to_string(),
+            source,
+        })?;
         Ok(Self {
             title: title.into(),
             caption: caption.into(),
             png_base64: base64::engine::general_purpose::STANDARD.encode(bytes),
-            svg: svg.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default(),
+            svg: svg
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
         })
     }
 }
@@ -111,10 +116,13 @@ pub struct ReportPage {
 
 /// Render the page to `path` atomically.
 pub fn write_report(path: &Path, page: &ReportPage) -> Result<(), OutputError> {
-    let html = page
-        .render()
-        .map_err(|e| OutputError::Encode { path: path.display().to_string(), detail: e.to_string() })?;
-    write_atomic(path, |w| std::io::Write::write_all(w, html.as_bytes()).map_err(|e| e.to_string()))
+    let html = page.render().map_err(|e| OutputError::Encode {
+        path: path.display().to_string(),
+        detail: e.to_string(),
+    })?;
+    write_atomic(path, |w| {
+        std::io::Write::write_all(w, html.as_bytes()).map_err(|e| e.to_string())
+    })
 }
 
 #[cfg(test)]
@@ -132,11 +140,19 @@ mod tests {
             sections: vec![Section {
                 heading: "h".into(),
                 text: "a < b".into(),
-                figures: vec![FigureRef { title: "f".into(), caption: "c".into(), png_base64: "AAAA".into(), svg: "f.svg".into() }],
+                figures: vec![FigureRef {
+                    title: "f".into(),
+                    caption: "c".into(),
+                    png_base64: "AAAA".into(),
+                    svg: "f.svg".into(),
+                }],
             }],
         };
         let html = page.render().unwrap();
-        assert!(html.contains("T &#60;1&#62;") || html.contains("T &lt;1&gt;"), "{html}");
+        assert!(
+            html.contains("T &#60;1&#62;") || html.contains("T &lt;1&gt;"),
+            "{html}"
+        );
         assert!(html.contains("data:image/png;base64,AAAA"));
         assert!(html.contains("a &#60; b") || html.contains("a &lt; b"));
     }

@@ -32,12 +32,19 @@ impl ForcePhase {
 
 /// Classify each row (tip force sign and size, and whether the deepest indentation is past).
 pub fn force_phases(rows: &[Row]) -> Vec<ForcePhase> {
-    let peak_attraction = rows.iter().map(|r| -r.tip_force_n).filter(|f| f.is_finite()).fold(0.0, f64::max);
+    let peak_attraction = rows
+        .iter()
+        .map(|r| -r.tip_force_n)
+        .filter(|f| f.is_finite())
+        .fold(0.0, f64::max);
     let deepest = rows
         .iter()
         .enumerate()
         .filter(|(_, r)| r.tip_surface_distance_m.is_finite())
-        .min_by(|a, b| a.1.tip_surface_distance_m.total_cmp(&b.1.tip_surface_distance_m))
+        .min_by(|a, b| {
+            a.1.tip_surface_distance_m
+                .total_cmp(&b.1.tip_surface_distance_m)
+        })
         .map_or(0, |(i, _)| i);
     rows.iter()
         .enumerate()
@@ -70,7 +77,12 @@ pub fn phase_spans(rows: &[Row]) -> Vec<Span> {
                 // merge with the previous span of the same phase when only free samples lie between
                 match spans.last_mut() {
                     Some(last) if last.label == p.label() && t0 - last.to < 0.02 => last.to = t1,
-                    _ => spans.push(Span { label: p.label().into(), from: t0, to: t1, colour: p as usize }),
+                    _ => spans.push(Span {
+                        label: p.label().into(),
+                        from: t0,
+                        to: t1,
+                        colour: p as usize,
+                    }),
                 }
             }
             start = i;
@@ -80,7 +92,10 @@ pub fn phase_spans(rows: &[Row]) -> Vec<Span> {
 }
 
 fn series(label: &str, rows: &[Row], y: impl Fn(&Row) -> f64) -> Series {
-    Series { label: label.into(), points: rows.iter().map(|r| (r.time_s, y(r))).collect() }
+    Series {
+        label: label.into(),
+        points: rows.iter().map(|r| (r.time_s, y(r))).collect(),
+    }
 }
 
 /// Master (scaled by alpha_p) and slave positions [nm].
@@ -106,8 +121,14 @@ pub fn distance(name: &str, title: &str, runs: &[(&str, &[Row])]) -> Figure {
         title: title.into(),
         x_label: "time [s]".into(),
         y_label: "tip-surface distance h - a0 [nm]".into(),
-        series: runs.iter().map(|(l, rows)| series(l, rows, |r| r.tip_surface_distance_m * 1e9)).collect(),
-        spans: runs.first().map(|(_, r)| phase_spans(r)).unwrap_or_default(),
+        series: runs
+            .iter()
+            .map(|(l, rows)| series(l, rows, |r| r.tip_surface_distance_m * 1e9))
+            .collect(),
+        spans: runs
+            .first()
+            .map(|(_, r)| phase_spans(r))
+            .unwrap_or_default(),
         caption: "Negative values are the penetration depth in the sample.".into(),
     }
 }
