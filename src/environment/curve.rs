@@ -8,25 +8,10 @@ use crate::scenario::CurveParams;
 /// Errors in reading a curve file.
 #[derive(Debug, thiserror::Error)]
 pub enum CurveError {
-    /// The file could not be read.
-    #[error("cannot read curve file {path}: {detail}")]
-    Read {
-        /// Path.
-        path: String,
-        /// What failed.
-        detail: String,
-    },
-    /// A column is missing.
-    #[error("curve file {path}: no column `{column}` (columns: {available})")]
-    MissingColumn {
-        /// Path.
-        path: String,
-        /// Missing column.
-        column: String,
-        /// Columns present.
-        available: String,
-    },
-    /// A value is not a finite number, or positions do not increase.
+    /// The file, a column or a value.
+    #[error(transparent)]
+    Table(#[from] crate::table::TableError),
+    /// Positions do not increase.
     #[error("curve file {path}, row {row}: {detail}")]
     BadRow {
         /// Path.
@@ -76,51 +61,24 @@ impl CurveEnvironment {
     /// Read the scenario's `[curve]` file.
     pub fn from_params(p: &CurveParams) -> Result<Self, CurveError> {
         let path = p.file.clone();
-        let read = |detail: String| CurveError::Read {
-            path: path.clone(),
-            detail,
-        };
-        let mut r = csv::Reader::from_path(&p.file).map_err(|e| read(e.to_string()))?;
-        let headers = r.headers().map_err(|e| read(e.to_string()))?.clone();
-        let col = |name: &str| {
-            headers
-                .iter()
-                .position(|h| h.trim() == name)
-                .ok_or_else(|| CurveError::MissingColumn {
-                    path: path.clone(),
-                    column: name.into(),
-                    available: headers.iter().collect::<Vec<_>>().join(", "),
-                })
-        };
-        let (ix, iff) = (col(&p.position_column)?, col(&p.force_column)?);
-        let (mut xs, mut fs) = (Vec::new(), Vec::new());
-        for (i, rec) in r.records().enumerate() {
-            let row = i + 1;
-            let rec = rec.map_err(|e| read(e.to_string()))?;
-            let num = |j: usize, name: &str| -> Result<f64, CurveError> {
-                let s = rec.get(j).unwrap_or("").trim();
-                match s.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    _ => Err(CurveError::BadRow {
-                        path: path.clone(),
-                        row,
-                        detail: format!("{name} = `{s}` is not a finite number"),
-                    }),
-                }
-            };
-            let x = num(ix, &p.position_column)?;
-            let f = num(iff, &p.force_column)?;
-            if let Some(&prev) = xs.last() {
-                if x <= prev {
-                    return Err(CurveError::BadRow {
-                        path: path.clone(),
-                        row,
-                        detail: format!("positions must increase strictly ({x} after {prev})"),
-                    });
-                }
-            }
-            xs.push(x);
-            fs.push(f);
+        let mut cols = crate::table::read_columns(
+            std::path::Path::new(&p.file),
+            &[&p.position_column, &p.force_column],
+        )?;
+        let (fs, xs) = (
+            cols.pop().unwrap_or_default(),
+            cols.pop().unwrap_or_default(),
+        );
+        if let Some(i) = xs.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(CurveError::BadRow {
+                path,
+                row: i + 2,
+                detail: format!(
+                    "positions must increase strictly ({} after {})",
+                    xs[i + 1],
+                    xs[i]
+                ),
+            });
         }
         if xs.len() < 2 {
             return Err(CurveError::TooShort {

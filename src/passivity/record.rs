@@ -9,37 +9,10 @@ use std::path::Path;
 /// Errors reading a record.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    /// File could not be read or parsed as CSV.
-    #[error("cannot read {path}: {detail}")]
-    Read {
-        /// Path.
-        path: String,
-        /// What failed.
-        detail: String,
-    },
-    /// Column missing.
-    #[error("{path}: no column `{column}` (columns: {available})")]
-    MissingColumn {
-        /// Path.
-        path: String,
-        /// Missing column.
-        column: String,
-        /// Columns present.
-        available: String,
-    },
-    /// A value is not a finite number.
-    #[error("{path}, data row {row}, column `{column}`: `{value}` is not a finite number")]
-    NotFinite {
-        /// Path.
-        path: String,
-        /// 1-based data row.
-        row: usize,
-        /// Column.
-        column: String,
-        /// Text found.
-        value: String,
-    },
-    /// Sample step missing or bad.
+    /// The file, a column or a value.
+    #[error(transparent)]
+    Table(#[from] crate::table::TableError),
+    /// Sample step missing or bad, or too few rows.
     #[error("{0}")]
     Step(String),
     /// The index computation refused the data.
@@ -108,49 +81,14 @@ pub fn indices_from_csv(
     initial_storage_j: f64,
 ) -> Result<RecordIndices, RecordError> {
     let p = path.display().to_string();
-    let read = |detail: String| RecordError::Read {
-        path: p.clone(),
-        detail,
-    };
-    let mut r = csv::Reader::from_path(path).map_err(|e| read(e.to_string()))?;
-    let headers = r.headers().map_err(|e| read(e.to_string()))?.clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h.trim() == name)
-            .ok_or_else(|| RecordError::MissingColumn {
-                path: p.clone(),
-                column: name.into(),
-                available: headers.iter().collect::<Vec<_>>().join(", "),
-            })
-    };
-    let (iu, iy) = (col(input)?, col(output)?);
-    let it = if dt.is_none() {
-        Some(col("time_s")?)
-    } else {
-        None
-    };
-    let (mut u, mut y, mut time) = (Vec::new(), Vec::new(), Vec::new());
-    for (i, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| read(e.to_string()))?;
-        let num = |j: usize, name: &str| -> Result<f64, RecordError> {
-            let s = rec.get(j).unwrap_or("").trim();
-            match s.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(RecordError::NotFinite {
-                    path: p.clone(),
-                    row: i + 1,
-                    column: name.into(),
-                    value: s.into(),
-                }),
-            }
-        };
-        u.push(num(iu, input)?);
-        y.push(num(iy, output)?);
-        if let Some(j) = it {
-            time.push(num(j, "time_s")?);
-        }
+    let mut names = vec![input, output];
+    if dt.is_none() {
+        names.push("time_s");
     }
+    let mut cols = crate::table::read_columns(path, &names)?.into_iter();
+    let u = cols.next().unwrap_or_default();
+    let y = cols.next().unwrap_or_default();
+    let time = cols.next().unwrap_or_default();
     if u.len() < 2 {
         return Err(RecordError::Step(format!(
             "{p}: {} data rows, at least 2 needed",

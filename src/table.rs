@@ -1,0 +1,83 @@
+//! Reading numeric columns from a CSV file with a header row, with one-line errors that name
+//! the file, the row and the column. Shared by every input that is a table (a force curve, a
+//! recorded input/output pair).
+
+use std::path::Path;
+
+/// Errors reading a table.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TableError {
+    /// The file could not be read or parsed as CSV.
+    #[error("cannot read {path}: {detail}")]
+    Read {
+        /// Path.
+        path: String,
+        /// What failed.
+        detail: String,
+    },
+    /// A column is missing.
+    #[error("{path}: no column `{column}` (columns: {available})")]
+    MissingColumn {
+        /// Path.
+        path: String,
+        /// Missing column.
+        column: String,
+        /// Columns present.
+        available: String,
+    },
+    /// A value is not a finite number.
+    #[error("{path}, data row {row}, column `{column}`: `{value}` is not a finite number")]
+    NotFinite {
+        /// Path.
+        path: String,
+        /// 1-based data row.
+        row: usize,
+        /// Column.
+        column: String,
+        /// Text found.
+        value: String,
+    },
+}
+
+/// Read the named columns of `path` as finite numbers, one vector per name, in the order given.
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, TableError> {
+    let p = path.display().to_string();
+    let read = |detail: String| TableError::Read {
+        path: p.clone(),
+        detail,
+    };
+    let mut r = csv::Reader::from_path(path).map_err(|e| read(e.to_string()))?;
+    let headers = r.headers().map_err(|e| read(e.to_string()))?.clone();
+    let index: Vec<usize> = names
+        .iter()
+        .map(|name| {
+            headers
+                .iter()
+                .position(|h| h.trim() == *name)
+                .ok_or_else(|| TableError::MissingColumn {
+                    path: p.clone(),
+                    column: (*name).into(),
+                    available: headers.iter().collect::<Vec<_>>().join(", "),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    let mut cols = vec![Vec::new(); names.len()];
+    for (i, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| read(e.to_string()))?;
+        for (c, &j) in index.iter().enumerate() {
+            let s = rec.get(j).unwrap_or("").trim();
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => cols[c].push(v),
+                _ => {
+                    return Err(TableError::NotFinite {
+                        path: p.clone(),
+                        row: i + 1,
+                        column: names[c].into(),
+                        value: s.into(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(cols)
+}
