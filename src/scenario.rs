@@ -491,18 +491,84 @@ impl Default for CouplingParams {
     }
 }
 
-/// Velocity estimation from the encoder.
+/// Velocity estimation from the encoder (`control::velocity`): the loop's method, and the
+/// high-gain observer's parameters (also used by `collect` and `velocity` for the observed
+/// velocity, whatever the loop's method).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VelocityParams {
-    /// Method. Our default backward-difference (the classic haptic estimate).
+    /// backward-difference | high-gain-observer. Our default backward-difference (the classic
+    /// haptic estimate, and the one Miller's wall analysis assumes).
     pub method: crate::control::velocity::VelocityMethod,
+    /// High-gain observer gain eps [s] (poles: roots of eps^2 s^2 + alpha1 eps s + alpha2).
+    /// Paper gives none ("a high-gain observer", section 5). Our default 1.5 ms for the 1 kHz
+    /// loop and the 10 um encoder: quantisation noise against lag (docs/model.md).
+    pub observer_epsilon_s: f64,
+    /// High-gain observer alpha1 [-]. Our default 2 (Khalil's usual gains; with alpha2 = 1 a
+    /// double pole at -1/eps).
+    pub observer_alpha1: f64,
+    /// High-gain observer alpha2 [-]. Our default 1.
+    pub observer_alpha2: f64,
 }
 
 impl Default for VelocityParams {
     fn default() -> Self {
+        let o = crate::control::velocity::HighGainObserverParams::default();
         Self {
             method: crate::control::velocity::VelocityMethod::BackwardDifference,
+            observer_epsilon_s: o.epsilon_s,
+            observer_alpha1: o.alpha1,
+            observer_alpha2: o.alpha2,
+        }
+    }
+}
+
+/// Recording training data for the neural surrogate (`nanotele collect`, paper section
+/// 4.2.1): the samples, the design of experiments over target depth and operator speed, and
+/// the split of whole runs into training, validation and test sets (docs/model.md, "Learning
+/// the environment").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CollectParams {
+    /// Young's moduli of the samples recorded, one material each [Pa]; each gets the same
+    /// design of runs. Paper, section 5: E = 10 GPa and 1 GPa (read as GPa, notes).
+    pub youngs_moduli_pa: Vec<f64>,
+    /// Smallest target penetration depth of the design [m]. Our default 1 nm: past the
+    /// 0.66 nm at which the 10 GPa contact turns repulsive, so every run indents.
+    pub depth_min_m: f64,
+    /// Largest target penetration depth of the design [m]. Our default 3.5 nm: beyond the
+    /// paper's 2.7 nm and past the 3.06 nm at which the 1 GPa contact turns repulsive.
+    pub depth_max_m: f64,
+    /// Smallest factor on the task's approach, indent and retract speeds [-]. Our default 0.5.
+    pub speed_factor_min: f64,
+    /// Largest factor on the task's speeds [-]. Our default 2 (12.5 to 50 mm/s approach).
+    pub speed_factor_max: f64,
+    /// Each run lasts duration_factor * task.duration_s / speed factor before it is cut
+    /// [-]. Our default 1.5, enough for the slowest, deepest run to return to the start.
+    pub duration_factor: f64,
+    /// Recording kept after the operator is back at the start (task phase hold) [s]. Our
+    /// default 0.1 s.
+    pub hold_s: f64,
+    /// Fraction of the runs of each material held out for validation (early stopping) [-].
+    /// Our default 0.15 (MATLAB's dividerand default).
+    pub validation_fraction: f64,
+    /// Fraction of the runs of each material held out for the test [-]. Our default 0.15
+    /// (MATLAB's dividerand default).
+    pub test_fraction: f64,
+}
+
+impl Default for CollectParams {
+    fn default() -> Self {
+        Self {
+            youngs_moduli_pa: vec![1e10, 1e9],
+            depth_min_m: 1e-9,
+            depth_max_m: 3.5e-9,
+            speed_factor_min: 0.5,
+            speed_factor_max: 2.0,
+            duration_factor: 1.5,
+            hold_s: 0.1,
+            validation_fraction: 0.15,
+            test_fraction: 0.15,
         }
     }
 }
@@ -567,6 +633,8 @@ pub struct Scenario {
     pub coupling: CouplingParams,
     /// Stability criterion.
     pub stability: StabilityParams,
+    /// Recording of training data (`nanotele collect`).
+    pub collect: CollectParams,
 }
 
 /// A range check for one parameter.
@@ -857,6 +925,57 @@ impl Scenario {
                 allowed: "an integer in [1, 1000]".into(),
             });
         }
+        let v = &self.velocity;
+        check(
+            "velocity.observer_epsilon_s",
+            v.observer_epsilon_s,
+            Between(1e-6, 10.0),
+        )?;
+        check("velocity.observer_alpha1", v.observer_alpha1, Positive)?;
+        check("velocity.observer_alpha2", v.observer_alpha2, Positive)?;
+        let cl = &self.collect;
+        if cl.youngs_moduli_pa.is_empty() {
+            return Err(ScenarioError::OutOfRange {
+                key: "collect.youngs_moduli_pa".into(),
+                value: "[]".into(),
+                allowed: "a list of at least one Young's modulus [Pa]".into(),
+            });
+        }
+        for e in &cl.youngs_moduli_pa {
+            check("collect.youngs_moduli_pa", *e, Positive)?;
+        }
+        check("collect.depth_min_m", cl.depth_min_m, Between(0.0, 1e-6))?;
+        check(
+            "collect.depth_max_m",
+            cl.depth_max_m,
+            Between(cl.depth_min_m, 1e-6),
+        )?;
+        check(
+            "collect.speed_factor_min",
+            cl.speed_factor_min,
+            Between(1e-3, 1e3),
+        )?;
+        check(
+            "collect.speed_factor_max",
+            cl.speed_factor_max,
+            Between(cl.speed_factor_min, 1e3),
+        )?;
+        check(
+            "collect.duration_factor",
+            cl.duration_factor,
+            Between(0.01, 100.0),
+        )?;
+        check("collect.hold_s", cl.hold_s, Between(0.0, 100.0))?;
+        check(
+            "collect.validation_fraction",
+            cl.validation_fraction,
+            Between(0.0, 0.45),
+        )?;
+        check(
+            "collect.test_fraction",
+            cl.test_fraction,
+            Between(0.0, 0.45),
+        )?;
         let st = &self.stability;
         check("stability.energy_bound_j", st.energy_bound_j, Positive)?;
         check(

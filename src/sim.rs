@@ -63,7 +63,7 @@ impl<E: Environment> HapticLoop<E> {
         Self {
             env,
             period: t,
-            velocity: VelocityEstimator::new(s.velocity.method, t),
+            velocity: VelocityEstimator::from_params(&s.velocity, t),
             controller: LocalController {
                 mode: s.damping.mode,
                 fixed: s.damping.fixed_n_s_per_m,
