@@ -1,6 +1,8 @@
 //! Outputs: CSV and JSON writers that never leave a half-written file (they write to a
 //! temporary name in the same folder and rename), and the run's files.
 
+pub mod plot;
+
 use crate::environment::force_modification::ForceModification;
 use crate::scenario::Scenario;
 use crate::sim::{Run, Summary};
