@@ -6,6 +6,7 @@
 pub mod afm;
 pub mod curve;
 pub mod force_modification;
+pub mod neural;
 pub mod wall;
 
 /// An environment failed: its state left physical bounds.

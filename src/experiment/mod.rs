@@ -1,5 +1,9 @@
-//! Tasks performed by the operator model, and (later) data collection and the reproduction
-//! pipeline of Fig. 9.
+//! Tasks performed by the operator model, the recording of training data, and (later) the
+//! reproduction pipeline of Fig. 9.
 
+pub mod collect;
+pub mod dataset;
 pub mod force_curve;
+pub mod learn;
 pub mod task;
+pub mod velocity_study;
