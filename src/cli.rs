@@ -1,4 +1,5 @@
-//! Command-line interface: `run`, `force-curve`.
+//! Command-line interface: `run`, `passivity`, `force-curve`, `velocity`, `collect`, `train`,
+//! `eval`.
 //!
 //! Exit status: 0 on success, 2 for bad input (arguments, scenario, overrides), 1 when a run
 //! fails (divergence, output error). Every error is one line on standard error.
@@ -82,6 +83,91 @@ enum Command {
         /// Stage positions per branch.
         #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(10..=1_000_000))]
         points: u32,
+    },
+    /// Fig. 10: device velocity by backward differentiation and by the high-gain observer.
+    #[command(
+        after_help = "Example:\n  nanotele velocity --set velocity.observer_epsilon_s=1e-3 --out out/velocity\n\nWrites DIR/velocity.csv (true, differentiated, observed velocity per sample), DIR/velocity.json (RMS and peak errors) and DIR/velocity.png, DIR/velocity.svg."
+    )]
+    Velocity {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/velocity")]
+        out: PathBuf,
+    },
+    /// Record training data: the indentation task with varied depth and speed on each material.
+    #[command(
+        after_help = "Example:\n  nanotele collect --runs 30 --seed 1 --out out/dataset\n  nanotele collect --set collect.youngs_moduli_pa=[1.2e10] --out out/dataset-12gpa\n\nWrites DIR/data.csv (one row per sample: run, material, time, phase, position, observed velocity and acceleration, rendered force, tip-surface distance, tip force, true velocity) and DIR/metadata.json (scenario, seed, version, units, design, runs, split)."
+    )]
+    Collect {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/dataset")]
+        out: PathBuf,
+        /// Runs per material (the points of the Latin hypercube design).
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(3..=10_000))]
+        runs: u32,
+        /// Seed of the design and of the split.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Train a network psi on a dataset by Levenberg-Marquardt (trainlm's schedule).
+    #[command(
+        after_help = "Example:\n  nanotele train --data out/dataset --inputs position-velocity --out out/pv.json\n  nanotele train --data out/dataset-12gpa --inputs position-velocity --init out/pv.json --out out/pv-12gpa.json\n\nFits on the training runs of one material, stops on its validation runs, and writes the model file atomically. Progress goes to a terminal only."
+    )]
+    Train {
+        /// Dataset folder (from `nanotele collect`).
+        #[arg(long)]
+        data: PathBuf,
+        /// Network inputs.
+        #[arg(long, value_enum)]
+        inputs: nanotele::experiment::learn::Inputs,
+        /// Model file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Hidden tansig neurons (one hidden layer; ignored with --init).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=256))]
+        hidden: u32,
+        /// Base seed of the Nguyen-Widrow initialisations.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Warm start from this model file (same inputs).
+        #[arg(long)]
+        init: Option<PathBuf>,
+        /// Material of the dataset to train on [default: the dataset's first].
+        #[arg(long)]
+        material: Option<String>,
+        /// Training runs from different initialisations, best on validation kept [default: 3, or 1 with --init].
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
+        restarts: Option<u32>,
+        /// Largest number of epochs per run (trainlm's epochs).
+        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+        max_epochs: u32,
+    },
+    /// Evaluate a network on the held-out (test) runs of a dataset, overall and per phase.
+    #[command(
+        after_help = "Example:\n  nanotele eval --model out/pv.json --data out/dataset --out out/eval-pv\n\nWrites DIR/eval.json (errors overall and per phase), DIR/eval.csv (network and recorded force per test sample) and DIR/eval_run_<id>.png/.svg (one test run)."
+    )]
+    Eval {
+        /// Model file.
+        #[arg(long)]
+        model: PathBuf,
+        /// Dataset folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/eval")]
+        out: PathBuf,
+        /// Material [default: the model's, else the dataset's first].
+        #[arg(long)]
+        material: Option<String>,
+        /// Inputs expected of the model (checked against it).
+        #[arg(long, value_enum)]
+        inputs: Option<nanotele::experiment::learn::Inputs>,
+        /// Test run to plot [default: the first].
+        #[arg(long)]
+        run: Option<u32>,
     },
 }
 
@@ -203,6 +289,213 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                 curve.pull_off_force_n * 1e9,
                 out.display()
             );
+            Ok(())
+        }
+        Command::Velocity { scenario, out } => {
+            let s = load(&scenario)?;
+            let study = nanotele::experiment::velocity_study::velocity_study(&s);
+            nanotele::experiment::velocity_study::write(&out, &study)
+                .context("writing outputs")
+                .map_err(failed)?;
+            let sm = &study.summary;
+            println!(
+                "{} samples: differentiated RMS error {:.3} mm/s (peak {:.3}), observed (eps {} ms) RMS error {:.3} mm/s (peak {:.3}) -> {}",
+                sm.samples,
+                sm.differentiated.rms_m_per_s * 1e3,
+                sm.differentiated.peak_m_per_s * 1e3,
+                sm.observer.epsilon_s * 1e3,
+                sm.observed.rms_m_per_s * 1e3,
+                sm.observed.peak_m_per_s * 1e3,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Collect {
+            scenario,
+            out,
+            runs,
+            seed,
+        } => {
+            use nanotele::experiment::collect::{CollectError, collect, write};
+            let s = load(&scenario)?;
+            let mut c = collect(&s, runs, seed).map_err(|e| match e {
+                CollectError::TooFewRuns(_) => bad_input(e),
+                _ => failed(e),
+            })?;
+            write(&out, &mut c)
+                .context("writing outputs")
+                .map_err(failed)?;
+            let m = &c.metadata;
+            let hold = m.runs.iter().filter(|r| !r.reached_hold).count();
+            println!(
+                "{} runs ({} per material: {}), {} samples; split {} training, {} validation, {} test runs{} -> {}",
+                m.runs.len(),
+                runs,
+                m.material_names(),
+                c.rows.len(),
+                m.split.training.len(),
+                m.split.validation.len(),
+                m.split.test.len(),
+                if hold > 0 {
+                    format!("; {hold} runs did not get back to the start")
+                } else {
+                    String::new()
+                },
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Train {
+            data,
+            inputs,
+            out,
+            hidden,
+            seed,
+            init,
+            material,
+            restarts,
+            max_epochs,
+        } => {
+            use nanotele::experiment::learn::{TrainRequest, train_network};
+            use nanotele::surrogate::model_file::ModelFile;
+            use std::io::IsTerminal;
+            let ds = nanotele::experiment::dataset::Dataset::load(&data).map_err(bad_input)?;
+            let init_path = init.as_ref().map(|p| p.display().to_string());
+            let init_model =
+                match &init {
+                    Some(p) => Some(ModelFile::load(p).map_err(|e| {
+                        bad_input(anyhow::anyhow!("model file {}: {e}", p.display()))
+                    })?),
+                    None => None,
+                };
+            let req = TrainRequest {
+                inputs,
+                material: material.as_deref(),
+                hidden: hidden as usize,
+                restarts: restarts.map_or(if init.is_some() { 1 } else { 3 }, |r| r as usize),
+                seed,
+                init: init_model.as_ref().zip(init_path.as_deref()),
+                lm: nanotele::surrogate::lm::LmOptions {
+                    max_epochs: max_epochs as usize,
+                    ..Default::default()
+                },
+            };
+            let terminal = std::io::stderr().is_terminal();
+            let trained = train_network(&ds, &req, |p| {
+                if terminal {
+                    let r = p.record;
+                    eprintln!(
+                        "restart {}/{} epoch {:4} mu {:.1e} training mse {:.4e} validation mse {}",
+                        p.restart + 1,
+                        p.restarts,
+                        r.epoch,
+                        r.mu,
+                        r.train_mse,
+                        r.validation_mse
+                            .map_or("-".to_string(), |v| format!("{v:.4e}"))
+                    );
+                }
+            })
+            .map_err(|e| {
+                if e.is_bad_input() {
+                    bad_input(e)
+                } else {
+                    failed(e)
+                }
+            })?;
+            trained
+                .model
+                .save(&out)
+                .context("writing the model file")
+                .map_err(failed)?;
+            let b = trained.outcome.best();
+            println!(
+                "{} network ({} hidden) on {}: {} training runs ({} samples), {} validation runs ({} samples); kept run {} of {} ({}): {} epochs (best {}), {}, validation RMS error {:.4e} N -> {}",
+                inputs.name(),
+                trained.model.layers[1..trained.model.layers.len() - 1]
+                    .iter()
+                    .map(|h| h.to_string())
+                    .collect::<Vec<_>>()
+                    .join("+"),
+                trained.material,
+                trained.training_runs.len(),
+                trained.training_samples,
+                trained.validation_runs.len(),
+                trained.validation_samples,
+                trained.outcome.best_restart + 1,
+                trained.outcome.restarts.len(),
+                b.seed
+                    .map_or("warm start".to_string(), |s| format!("seed {s}")),
+                b.epochs,
+                b.best_epoch,
+                b.stop,
+                b.validation_rmse.unwrap_or(f64::NAN),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Eval {
+            model,
+            data,
+            out,
+            material,
+            inputs,
+            run,
+        } => {
+            use nanotele::experiment::learn::{evaluate, write_evaluation};
+            let ds = nanotele::experiment::dataset::Dataset::load(&data).map_err(bad_input)?;
+            let path = model.display().to_string();
+            let m = nanotele::surrogate::model_file::ModelFile::load(&model)
+                .map_err(|e| bad_input(anyhow::anyhow!("model file {path}: {e}")))?;
+            let classify = |e: nanotele::experiment::learn::LearnError| {
+                if e.is_bad_input() {
+                    bad_input(e)
+                } else {
+                    failed(e)
+                }
+            };
+            let (ev, rows) =
+                evaluate(&ds, &m, &path, material.as_deref(), inputs).map_err(classify)?;
+            if let Some(r) = run {
+                if !ev.test_runs.contains(&r) {
+                    return Err(bad_input(
+                        nanotele::experiment::learn::LearnError::NotATestRun {
+                            run: r,
+                            material: ev.material.clone(),
+                            available: ev
+                                .test_runs
+                                .iter()
+                                .map(u32::to_string)
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                        },
+                    ));
+                }
+            }
+            let plotted = write_evaluation(&out, &ev, &rows, run).map_err(failed)?;
+            println!(
+                "inputs [{}], material {}, test runs {:?} ({} samples), true force {:.4} .. {:.4} N",
+                ev.inputs.join(", "),
+                ev.material,
+                ev.test_runs,
+                ev.overall.samples,
+                ev.force_range_n.0,
+                ev.force_range_n.1
+            );
+            println!(
+                "phase                   samples   RMS error [N]   normalised RMS   max |error| [N]"
+            );
+            for r in std::iter::once(&ev.overall).chain(&ev.phases) {
+                println!(
+                    "{:22} {:8}   {:13.4e}   {:12.3} %   {:15.4e}",
+                    r.phase,
+                    r.samples,
+                    r.rms_n,
+                    100.0 * r.normalised_rms,
+                    r.max_abs_n
+                );
+            }
+            println!("plot of test run {plotted} -> {}", out.display());
             Ok(())
         }
     }
