@@ -106,7 +106,7 @@ enum Command {
         #[arg(long, default_value = "out/dataset")]
         out: PathBuf,
         /// Runs per material (the points of the Latin hypercube design).
-        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(3..=10_000))]
+        #[arg(long, default_value_t = 30)]
         runs: u32,
         /// Seed of the design and of the split.
         #[arg(long, default_value_t = 0)]
@@ -127,7 +127,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Hidden tansig neurons (one hidden layer; ignored with --init).
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=256))]
+        #[arg(long, default_value_t = 10)]
         hidden: u32,
         /// Base seed of the Nguyen-Widrow initialisations.
         #[arg(long, default_value_t = 0)]
@@ -139,10 +139,10 @@ enum Command {
         #[arg(long)]
         material: Option<String>,
         /// Training runs from different initialisations, best on validation kept [default: 3, or 1 with --init].
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
+        #[arg(long)]
         restarts: Option<u32>,
         /// Largest number of epochs per run (trainlm's epochs).
-        #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+        #[arg(long, default_value_t = 1000)]
         max_epochs: u32,
     },
     /// Evaluate a network on the held-out (test) runs of a dataset, overall and per phase.

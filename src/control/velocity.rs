@@ -154,7 +154,9 @@ impl HighGainObserver {
     }
 
     /// Acceleration estimate v_hat' = (alpha2 / eps^2) (y - x_hat) at the last sample
-    /// [m/s^2] (0 before the first sample).
+    /// [m/s^2] (0 before the first sample). At a constant acceleration a it settles at
+    /// a (1 - alpha2 T^2 / (12 eps^2)) (3.7 % low at the defaults): the linear interpolant the
+    /// observer is driven by exceeds the parabola by a T^2 / 12 on average.
     pub fn acceleration(&self) -> f64 {
         let p = &self.params;
         self.last_y.map_or(0.0, |y| {
