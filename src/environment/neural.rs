@@ -207,13 +207,14 @@ impl Environment for NeuralEnvironment {
         let (xs, xi, h) = self.static_slave(self.last_x, self.last_force);
         let fe = self.tip_force_of(self.last_force);
         EnvironmentRecord {
-            command_m: self.position_scaling * self.last_x,
             slave_position_m: xs,
             deflection_m: xi,
-            tip_surface_distance_m: h - self.contact_separation,
             tip_force_n: fe,
             tip_force_range_n: (fe, fe),
-            contact_changes: 0,
+            ..EnvironmentRecord::empty(
+                self.position_scaling * self.last_x,
+                h - self.contact_separation,
+            )
         }
     }
 }

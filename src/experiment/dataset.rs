@@ -257,12 +257,12 @@ pub fn sha256(bytes: &[u8]) -> String {
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     /// A file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}: {error}")]
     Io {
         /// The file.
         path: String,
         /// The system error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// `metadata.json` is not valid.
     #[error("{path}: {detail}")]
@@ -372,9 +372,9 @@ impl Dataset {
         let metadata = read_metadata(&dir.join("metadata.json"))?;
         let path = dir.join("data.csv");
         let p = path.display().to_string();
-        let bytes = std::fs::read(&path).map_err(|source| DatasetError::Io {
+        let bytes = std::fs::read(&path).map_err(|error| DatasetError::Io {
             path: p.clone(),
-            source,
+            error,
         })?;
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
@@ -599,9 +599,9 @@ impl Dataset {
 
 fn read_metadata(path: &Path) -> Result<Metadata, DatasetError> {
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| DatasetError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| DatasetError::Io {
         path: p.clone(),
-        source,
+        error,
     })?;
     let bad = |detail: String| DatasetError::Metadata {
         path: p.clone(),

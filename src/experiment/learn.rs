@@ -69,12 +69,12 @@ pub enum LearnError {
     #[error(transparent)]
     Dataset(#[from] DatasetError),
     /// A model file.
-    #[error("model file {path}: {source}")]
+    #[error("model file {path}: {error}")]
     Model {
         /// The file.
         path: String,
         /// What is wrong.
-        source: ModelFileError,
+        error: ModelFileError,
     },
     /// A material not in the dataset.
     #[error("material {name:?} is not in the dataset; it has: {available}")]
@@ -134,7 +134,7 @@ pub enum LearnError {
     },
     /// Training failed to start.
     #[error("training: {0}")]
-    Train(#[from] TrainError),
+    Train(TrainError),
     /// A run asked for is not a test run.
     #[error("run {run} is not a test run of material {material}; test runs: {available}")]
     NotATestRun {
@@ -148,6 +148,12 @@ pub enum LearnError {
     /// Writing the outputs failed (not bad input).
     #[error(transparent)]
     Output(#[from] OutputError),
+}
+
+impl From<TrainError> for LearnError {
+    fn from(e: TrainError) -> Self {
+        LearnError::Train(e)
+    }
 }
 
 impl LearnError {
@@ -326,9 +332,9 @@ pub fn train_network(
     let init = match req.init {
         Some((m, path)) => {
             check_model(ds, m, path, Some((req.inputs, "--inputs")))?;
-            Some(m.to_mlp().map_err(|source| LearnError::Model {
+            Some(m.to_mlp().map_err(|error| LearnError::Model {
                 path: path.to_string(),
-                source,
+                error,
             })?)
         }
         None => None,
@@ -360,9 +366,9 @@ pub fn train_network(
         &Quantity::new(FORCE.0, FORCE.1),
         TrainingMeta::from_outcome(&outcome, id),
     )
-    .map_err(|source| LearnError::Model {
+    .map_err(|error| LearnError::Model {
         path: "(new model)".into(),
-        source,
+        error,
     })?;
     Ok(Trained {
         model,
@@ -514,9 +520,9 @@ pub fn evaluate(
     inputs: Option<Inputs>,
 ) -> Result<(Evaluation, Vec<EvalRow>), LearnError> {
     let model_inputs = check_model(ds, model, model_path, inputs.map(|i| (i, "--inputs")))?;
-    let mlp = model.to_mlp().map_err(|source| LearnError::Model {
+    let mlp = model.to_mlp().map_err(|error| LearnError::Model {
         path: model_path.to_string(),
-        source,
+        error,
     })?;
     let material = select_material(ds, material, model_material(model))?;
     let test = runs(ds, &material, Split::Test)?;
