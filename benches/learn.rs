@@ -40,6 +40,7 @@ fn train(inputs: Inputs) -> usize {
         seed: 0,
         init: None,
         lm: Default::default(),
+        stride: 1,
     };
     let t = train_network(&DATA, &req, |_| {}).expect("trains");
     t.outcome.restarts.iter().map(|r| r.epochs).sum()

@@ -144,6 +144,9 @@ enum Command {
         /// Largest number of epochs per run (trainlm's epochs).
         #[arg(long, default_value_t = 1000)]
         max_epochs: u32,
+        /// Train on every N-th sample of the training and validation runs.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        stride: u32,
     },
     /// Evaluate a network on the held-out (test) runs of a dataset, overall and per phase.
     #[command(
@@ -355,6 +358,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             material,
             restarts,
             max_epochs,
+            stride,
         } => {
             use nanotele::experiment::learn::{TrainRequest, train_network};
             use nanotele::surrogate::model_file::ModelFile;
@@ -379,6 +383,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     max_epochs: max_epochs as usize,
                     ..Default::default()
                 },
+                stride: stride as usize,
             };
             let terminal = std::io::stderr().is_terminal();
             let trained = train_network(&ds, &req, |p| {

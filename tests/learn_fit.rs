@@ -36,6 +36,7 @@ fn request(inputs: Inputs, seed: u64) -> TrainRequest<'static> {
         seed,
         init: None,
         lm: Default::default(),
+        stride: 1,
     }
 }
 

@@ -16,7 +16,7 @@
 use crate::environment::neural::{FORCE, POSITION, VELOCITY};
 use crate::experiment::dataset::{Dataset, DatasetError, Split};
 use crate::experiment::task::Phase;
-use crate::report::plot::{Figure, Series, colors, write_figure};
+use crate::report::figure::{Figure, Series, render};
 use crate::report::{OutputError, write_csv, write_json};
 use crate::surrogate::lm::LmOptions;
 use crate::surrogate::model_file::{ModelFile, ModelFileError, Quantity, TrainingMeta};
@@ -233,6 +233,11 @@ pub struct TrainRequest<'a> {
     pub init: Option<(&'a ModelFile, &'a str)>,
     /// Levenberg-Marquardt options.
     pub lm: LmOptions,
+    /// Use every `stride`-th sample of the training and validation runs (1: all). The
+    /// recordings are at the loop rate (1 kHz), far above the bandwidth of the force map the
+    /// network learns outside the snap-in; a stride of a few samples cuts training time in
+    /// proportion with no loss of fit on the test runs (measured in docs/model.md).
+    pub stride: usize,
 }
 
 /// What training produced.
@@ -343,8 +348,9 @@ pub fn train_network(
     let training_runs = runs(ds, &material, Split::Training)?;
     let validation_runs = runs(ds, &material, Split::Validation)?;
     let cols = req.inputs.columns();
-    let tr = samples(ds, &ds.rows_of(&training_runs), cols)?;
-    let va = samples(ds, &ds.rows_of(&validation_runs), cols)?;
+    let thin = |rows: Vec<usize>| -> Vec<usize> { rows.into_iter().step_by(req.stride.max(1)).collect() };
+    let tr = samples(ds, &thin(ds.rows_of(&training_runs)), cols)?;
+    let va = samples(ds, &thin(ds.rows_of(&validation_runs)), cols)?;
     let options = TrainOptions {
         hidden: vec![req.hidden],
         restarts: req.restarts,
@@ -622,36 +628,30 @@ pub fn write_evaluation(
             .collect()
     };
     let fig = Figure {
+        name: format!("eval_run_{id}"),
+        spans: vec![],
         title: format!(
             "network psi({}) against the recorded force, test run {id}, {}",
             if eval.inputs.len() == 1 { "x" } else { "x, v" },
             eval.material
         ),
-        note: "positive = toward the sample".into(),
+        caption: "positive = toward the sample".into(),
         x_label: "time [s]".into(),
         y_label: "force on the device [N]".into(),
         series: vec![
             Series {
-                name: "recorded (physics)".into(),
+                label: "recorded (physics)".into(),
                 points: pick(|r| r.true_force_n),
-                color: colors::TRUE,
-                width: 2,
             },
             Series {
-                name: format!(
+                label: format!(
                     "network (test NRMSE {:.2} %)",
                     100.0 * eval.overall.normalised_rms
                 ),
                 points: pick(|r| r.network_force_n),
-                color: colors::SECOND,
-                width: 2,
             },
         ],
     };
-    write_figure(
-        &fig,
-        Some(&dir.join(format!("eval_run_{id}.png"))),
-        Some(&dir.join(format!("eval_run_{id}.svg"))),
-    )?;
+    render(&fig, dir)?;
     Ok(id)
 }

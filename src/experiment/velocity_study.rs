@@ -9,7 +9,7 @@
 
 use crate::control::velocity::{HighGainObserver, HighGainObserverParams};
 use crate::experiment::task::Phase;
-use crate::report::plot::{Figure, Series, colors, write_figure};
+use crate::report::figure::{Figure, Series, render};
 use crate::report::{OutputError, write_csv, write_json};
 use crate::scenario::Scenario;
 use serde::Serialize;
@@ -174,8 +174,10 @@ pub fn write(dir: &Path, study: &VelocityStudy) -> Result<(), OutputError> {
     };
     let sm = &study.summary;
     let fig = Figure {
+        name: "velocity".into(),
+        spans: vec![],
         title: "Fig. 10: device velocity from the encoder".into(),
-        note: format!(
+        caption: format!(
             "{:.0} um encoder, T = {} ms, observer eps = {} ms; positive = toward the sample",
             sm.encoder_step_m * 1e6,
             sm.period_s * 1e3,
@@ -185,34 +187,24 @@ pub fn write(dir: &Path, study: &VelocityStudy) -> Result<(), OutputError> {
         y_label: "velocity [mm/s]".into(),
         series: vec![
             Series {
-                name: format!(
+                label: format!(
                     "differentiated (RMS err {:.2} mm/s)",
                     sm.differentiated.rms_m_per_s * 1e3
                 ),
                 points: mm(|r| r.differentiated_m_per_s),
-                color: colors::FIRST,
-                width: 1,
             },
             Series {
-                name: format!(
+                label: format!(
                     "observed (RMS err {:.2} mm/s)",
                     sm.observed.rms_m_per_s * 1e3
                 ),
                 points: mm(|r| r.observed_m_per_s),
-                color: colors::SECOND,
-                width: 2,
             },
             Series {
-                name: "true".into(),
+                label: "true".into(),
                 points: mm(|r| r.true_velocity_m_per_s),
-                color: colors::TRUE,
-                width: 1,
             },
         ],
     };
-    write_figure(
-        &fig,
-        Some(&dir.join("velocity.png")),
-        Some(&dir.join("velocity.svg")),
-    )
+    render(&fig, dir).map(|_| ())
 }

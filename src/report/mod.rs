@@ -3,7 +3,6 @@
 
 pub mod figure;
 pub mod html;
-pub mod plot;
 pub mod run_figures;
 
 use crate::environment::force_modification::ForceModification;

@@ -4,63 +4,24 @@
 
 use super::figure::{Figure, Series, Span};
 use crate::experiment::force_curve::ForceCurve;
+use crate::experiment::learn::EvalPhase;
 use crate::sim::Row;
 
-/// Phase of the reflected force at one sample (for marking figures).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ForcePhase {
-    /// |F_e| below 2 % of the peak attraction: free motion.
-    Free,
-    /// Attraction before the deepest indentation (the van der Waals pull and snap-in).
-    VanDerWaals,
-    /// Repulsion in contact.
-    Contact,
-    /// Attraction after the deepest indentation (adhesion on retraction, until pull-off).
-    Adhesion,
+/// The phase of each row, as the network evaluation defines it
+/// ([`crate::experiment::learn::EvalPhase`]: free motion beyond 1 nm, van der Waals within 1 nm
+/// out of contact, adhesion in contact with an attractive force while retracting, contact
+/// otherwise).
+pub fn force_phases(rows: &[Row]) -> Vec<EvalPhase> {
+    rows.iter().map(|r| EvalPhase::of(r.tip_surface_distance_m, r.tip_force_n, r.phase)).collect()
 }
 
-impl ForcePhase {
-    fn label(self) -> &'static str {
-        match self {
-            ForcePhase::Free => "free motion",
-            ForcePhase::VanDerWaals => "van der Waals",
-            ForcePhase::Contact => "contact",
-            ForcePhase::Adhesion => "adhesion",
-        }
+fn phase_label(p: EvalPhase) -> &'static str {
+    match p {
+        EvalPhase::FreeMotion => "free motion",
+        EvalPhase::VanDerWaals => "van der Waals",
+        EvalPhase::Contact => "contact",
+        EvalPhase::AdhesionOnRetraction => "adhesion",
     }
-}
-
-/// Classify each row (tip force sign and size, and whether the deepest indentation is past).
-pub fn force_phases(rows: &[Row]) -> Vec<ForcePhase> {
-    let peak_attraction = rows
-        .iter()
-        .map(|r| -r.tip_force_n)
-        .filter(|f| f.is_finite())
-        .fold(0.0, f64::max);
-    let deepest = rows
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.tip_surface_distance_m.is_finite())
-        .min_by(|a, b| {
-            a.1.tip_surface_distance_m
-                .total_cmp(&b.1.tip_surface_distance_m)
-        })
-        .map_or(0, |(i, _)| i);
-    rows.iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let f = r.tip_force_n;
-            if !f.is_finite() || f.abs() < 0.02 * peak_attraction {
-                ForcePhase::Free
-            } else if f > 0.0 {
-                ForcePhase::Contact
-            } else if i <= deepest {
-                ForcePhase::VanDerWaals
-            } else {
-                ForcePhase::Adhesion
-            }
-        })
-        .collect()
 }
 
 /// Spans of the non-free phases (contiguous runs of samples).
@@ -71,14 +32,14 @@ pub fn phase_spans(rows: &[Row]) -> Vec<Span> {
     for i in 1..=phases.len() {
         if i == phases.len() || phases[i] != phases[start] {
             let p = phases[start];
-            if p != ForcePhase::Free {
+            if p != EvalPhase::FreeMotion {
                 let t0 = rows[start].time_s;
                 let t1 = rows[i - 1].time_s;
                 // merge with the previous span of the same phase when only free samples lie between
                 match spans.last_mut() {
-                    Some(last) if last.label == p.label() && t0 - last.to < 0.02 => last.to = t1,
+                    Some(last) if last.label == phase_label(p) && t0 - last.to < 0.02 => last.to = t1,
                     _ => spans.push(Span {
-                        label: p.label().into(),
+                        label: phase_label(p).into(),
                         from: t0,
                         to: t1,
                         colour: p as usize,
