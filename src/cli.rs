@@ -50,6 +50,24 @@ enum Command {
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
     },
+    /// The paper end to end (Fig. 9): collect, train both networks, run the four cases on both
+    /// samples and the setting where the stability margin is gone; report, figures, summary.
+    #[command(
+        after_help = "Example:\n  nanotele demo --out out/demo\n  nanotele demo --quick --out out/demo-quick\n\nWrites DIR/report.html (self-contained), DIR/summary.json, DIR/figures/*.png|svg, DIR/dataset and DIR/models."
+    )]
+    Demo {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Output folder.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Fewer runs, thinner training data, one restart: a few seconds.
+        #[arg(long)]
+        quick: bool,
+        /// Seed of the design of experiments and of the training.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Passivity indices (OSP rho, ISP phi) of an input/output record (eq. 10).
     #[command(
         after_help = "Example:\n  nanotele passivity out/run/timeseries.csv --input master_velocity_m_per_s --output rendered_force_n\n\nPrints the largest rho and phi for which eq. 10 holds with a storage that starts at zero."
@@ -255,6 +273,27 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
                     "{f} (outputs up to there written, marked incomplete)"
                 )));
             }
+            Ok(())
+        }
+        Command::Demo {
+            scenario,
+            out,
+            quick,
+            seed,
+        } => {
+            let s = load(&scenario)?;
+            let start = std::time::Instant::now();
+            let opts = nanotele::experiment::demo::DemoOptions { quick, seed };
+            let summary = nanotele::experiment::demo::run_demo(&s, &out, opts, |step| {
+                eprintln!("[{:5.1} s] {step}", start.elapsed().as_secs_f64());
+            })
+            .map_err(failed)?;
+            print!("{}", nanotele::experiment::demo::table(&summary));
+            println!(
+                "report: {} ({:.1} s)",
+                out.join("report.html").display(),
+                start.elapsed().as_secs_f64()
+            );
             Ok(())
         }
         Command::Passivity {

@@ -456,6 +456,13 @@ pub struct DampingParams {
     /// Conservative lower bound of the operator's damping counted as available dissipation
     /// [N s/m]. Our default 0: only the device's own damping b_m is counted.
     pub operator_lower_bound_n_s_per_m: f64,
+    /// Half-width of the position difference of Miller's sigma [m]. Our default 1 um (1 % of
+    /// the 0.1 mm features the AFM chain has at the device; docs/model.md).
+    pub fd_position_m: f64,
+    /// Half-width of the velocity difference of Miller's beta [m/s]. Our default 1e-4 m/s,
+    /// well below operator speeds. A learned psi is smooth only at the scale of its training
+    /// data; the demo uses 5 mm/s there.
+    pub fd_velocity_m_per_s: f64,
 }
 
 impl Default for DampingParams {
@@ -466,6 +473,8 @@ impl Default for DampingParams {
             margin_fraction: 0.1,
             max_n_s_per_m: 5.0,
             operator_lower_bound_n_s_per_m: 0.0,
+            fd_position_m: 1e-6,
+            fd_velocity_m_per_s: 1e-4,
         }
     }
 }
@@ -721,6 +730,16 @@ impl Scenario {
         Self::from_table(table)
     }
 
+    /// This scenario with `section.key=value` overrides applied, validated.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ScenarioError> {
+        let mut table = toml::Table::try_from(self)
+            .map_err(|e| ScenarioError::Parse(format!("internal: {e}")))?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        Self::from_table(table)
+    }
+
     fn from_table(table: toml::Table) -> Result<Self, ScenarioError> {
         let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| {
@@ -913,6 +932,16 @@ impl Scenario {
             Between(0.0, 10.0),
         )?;
         check("damping.max_n_s_per_m", d.max_n_s_per_m, NonNegative)?;
+        check(
+            "damping.fd_position_m",
+            d.fd_position_m,
+            Between(1e-12, 1e-2),
+        )?;
+        check(
+            "damping.fd_velocity_m_per_s",
+            d.fd_velocity_m_per_s,
+            Between(1e-9, 1.0),
+        )?;
         check(
             "damping.operator_lower_bound_n_s_per_m",
             d.operator_lower_bound_n_s_per_m,

@@ -80,7 +80,11 @@ impl<E: Environment> HapticLoop<E> {
                 .coupling
                 .enabled
                 .then(|| VirtualCoupling::new(delta, t, s.coupling.max_iterations)),
-            fd: FiniteDifference::default(),
+            fd: FiniteDifference {
+                dx_abs_m: s.damping.fd_position_m,
+                dv_abs_m_per_s: s.damping.fd_velocity_m_per_s,
+                ..FiniteDifference::default()
+            },
             alpha_model: None,
         }
     }
@@ -104,13 +108,16 @@ impl<E: Environment> HapticLoop<E> {
             Some(c) => c.proxy(x, |xp| self.env.probe(xp, v)),
             None => x,
         };
-        let a = alpha(
-            |xx, vv| self.env.probe(xx, vv),
-            input,
-            v,
-            self.period,
-            &self.fd,
-        )
+        let a = match &self.alpha_model {
+            Some(m) => alpha(m, input, v, self.period, &self.fd),
+            None => alpha(
+                |xx, vv| self.env.probe(xx, vv),
+                input,
+                v,
+                self.period,
+                &self.fd,
+            ),
+        }
         .map(|a| (a.alpha_n_s_per_m, a.sigma_n_per_m, a.beta_n_s_per_m))
         .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
         let b = self.controller.damping(a.0);

@@ -348,7 +348,8 @@ pub fn train_network(
     let training_runs = runs(ds, &material, Split::Training)?;
     let validation_runs = runs(ds, &material, Split::Validation)?;
     let cols = req.inputs.columns();
-    let thin = |rows: Vec<usize>| -> Vec<usize> { rows.into_iter().step_by(req.stride.max(1)).collect() };
+    let thin =
+        |rows: Vec<usize>| -> Vec<usize> { rows.into_iter().step_by(req.stride.max(1)).collect() };
     let tr = samples(ds, &thin(ds.rows_of(&training_runs)), cols)?;
     let va = samples(ds, &thin(ds.rows_of(&validation_runs)), cols)?;
     let options = TrainOptions {

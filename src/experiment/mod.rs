@@ -3,6 +3,7 @@
 
 pub mod collect;
 pub mod dataset;
+pub mod demo;
 pub mod force_curve;
 pub mod learn;
 pub mod task;

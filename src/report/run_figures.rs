@@ -12,7 +12,9 @@ use crate::sim::Row;
 /// out of contact, adhesion in contact with an attractive force while retracting, contact
 /// otherwise).
 pub fn force_phases(rows: &[Row]) -> Vec<EvalPhase> {
-    rows.iter().map(|r| EvalPhase::of(r.tip_surface_distance_m, r.tip_force_n, r.phase)).collect()
+    rows.iter()
+        .map(|r| EvalPhase::of(r.tip_surface_distance_m, r.tip_force_n, r.phase))
+        .collect()
 }
 
 fn phase_label(p: EvalPhase) -> &'static str {
@@ -37,7 +39,9 @@ pub fn phase_spans(rows: &[Row]) -> Vec<Span> {
                 let t1 = rows[i - 1].time_s;
                 // merge with the previous span of the same phase when only free samples lie between
                 match spans.last_mut() {
-                    Some(last) if last.label == phase_label(p) && t0 - last.to < 0.02 => last.to = t1,
+                    Some(last) if last.label == phase_label(p) && t0 - last.to < 0.02 => {
+                        last.to = t1
+                    }
                     _ => spans.push(Span {
                         label: phase_label(p).into(),
                         from: t0,

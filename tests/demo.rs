@@ -1,0 +1,83 @@
+//! `nanotele demo --quick` end to end: the headline claims, read from summary.json.
+
+use std::process::Command;
+
+fn case<'a>(s: &'a serde_json::Value, material: &str, case: &str) -> &'a serde_json::Value {
+    s["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["material"] == material && c["case"] == case)
+        .unwrap_or_else(|| panic!("no case {material} {case}"))
+        .get("metrics")
+        .unwrap()
+}
+
+#[test]
+fn quick_demo_shows_the_papers_claims() {
+    let out = std::env::temp_dir().join(format!("nanotele-demo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(env!("CARGO_BIN_EXE_nanotele"))
+        .args(["demo", "--quick", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("material") && table.contains("unstable-none"),
+        "{table}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let f = |m: &serde_json::Value, k: &str| m[k].as_f64().unwrap();
+    let yes = |m: &serde_json::Value, k: &str| m[k].as_bool().unwrap();
+    for mat in ["10GPa", "1GPa"] {
+        // (c) and (d) stable on both materials
+        for c in ["c", "d"] {
+            assert!(yes(case(&s, mat, c), "stable"), "{mat} ({c})");
+        }
+        // (b) stable and dissipating more than (c)
+        let b = case(&s, mat, "b");
+        assert!(yes(b, "stable"));
+        let c = case(&s, mat, "c");
+        assert!(
+            f(b, "dissipated_by_injection_j") > f(c, "dissipated_by_injection_j"),
+            "{mat}: blind {} vs adaptive {}",
+            f(b, "dissipated_by_injection_j"),
+            f(c, "dissipated_by_injection_j")
+        );
+    }
+    // b* zero in free motion and non-zero somewhere in contact: exactly zero for the physics
+    // alpha; with alpha from a learned psi, zero at all but a few per cent of the free-motion
+    // samples (where the network is rough: the start and just after the pull-off)
+    let u = case(&s, "10GPa", "unstable-adaptive");
+    assert!(yes(u, "damping_zero_in_free_motion") && yes(u, "damping_in_contact"));
+    for mat in ["10GPa", "1GPa"] {
+        for c in ["c", "d"] {
+            let m = case(&s, mat, c);
+            // the quick networks (one restart, 1 in 10 samples, 400 epochs) are rougher than the
+            // full demo's, where this fraction is 0 on 10 GPa and under 1 % on 1 GPa
+            assert!(
+                f(m, "free_motion_damped_fraction") < 0.15,
+                "{mat} ({c}): {}",
+                f(m, "free_motion_damped_fraction")
+            );
+            assert!(yes(m, "damping_in_contact"), "{mat} ({c})");
+        }
+    }
+    // the penetration on 10 GPa and the three force phases felt
+    let c = case(&s, "10GPa", "c");
+    let pen = f(c, "max_penetration_m");
+    assert!((2e-9..3.5e-9).contains(&pen), "{pen}");
+    assert!(yes(c, "attraction_before_contact"));
+    assert!(yes(c, "repulsion_in_contact"));
+    assert!(yes(c, "adhesion_on_retraction"));
+    // the setting where the margin is gone
+    assert!(!yes(case(&s, "10GPa", "unstable-none"), "stable"));
+    assert!(yes(case(&s, "10GPa", "unstable-adaptive"), "stable"));
+    // the report and its figures
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.matches("data:image/png;base64,").count() >= 10);
+    assert!(out.join("figures/10GPa_force.svg").exists());
+    assert!(out.join("figures/fig03_force_curve.png").exists());
+}
