@@ -529,6 +529,86 @@ impl Default for StabilityParams {
     }
 }
 
+/// The real-time engine (`nanotele serve`, `docs/protocol.md`): its socket, session length,
+/// timing and the safety layer between the loop and the device.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeParams {
+    /// UDP address the engine binds [host:port]. Our default 127.0.0.1:47000: loopback only,
+    /// any other interface must be named explicitly (`--listen`).
+    pub listen: String,
+    /// Session length, counted from the driver's first packet [s]; the force then ramps to
+    /// zero over the watchdog's periods. Our default 60 s. Allowed (0, 3600] and at most
+    /// 1e7 periods.
+    pub duration_s: f64,
+    /// Largest force magnitude commanded to the device [N]: the device's maximum continuous
+    /// force. Our default 12 N, the continuous force of a Force Dimension omega.3 (the
+    /// omega.x class of the encoder default); the default task needs at most 2.13 N.
+    pub max_force_n: f64,
+    /// Largest change of the commanded force from one period to the next [N]. Our default
+    /// 0.5 N: above the largest step of the default task at 1 and 10 kHz (0.33 N, at the
+    /// snap-in and the pull-off), so only a fault or a glitch meets it.
+    pub max_force_step_n: f64,
+    /// Ramp-in time [s]: the loop's force is scaled by min(1, (k + 1) T / ramp) from the
+    /// session start (0: no ramp). Our default 0.2 s, over before the default task's snap-in
+    /// (0.64 s).
+    pub ramp_in_s: f64,
+    /// Watchdog N [periods]: after a period without a new packet the force ramps linearly
+    /// from its last value to zero over N periods; the N-th silent period marks the session
+    /// faulted and ends it. The same ramp ends a session (duration, Ctrl-C, environment
+    /// failure). At least max_force_n / max_force_step_n, so the ramp obeys the step limit.
+    /// Our default 50 (50 ms at 1 kHz).
+    pub watchdog_periods: u32,
+    /// How long the engine waits for the driver's first packet [s]. Our default 30 s.
+    pub connect_timeout_s: f64,
+    /// Phase of the engine's deadlines: period k ends at the first packet's arrival plus
+    /// (k + offset) T [periods]. Our default 0.5: a driver ticking at the same rate lands its
+    /// packets half a period before each deadline, the largest margin for jitter both ways.
+    pub deadline_offset_periods: f64,
+    /// Busy-wait before each deadline [s]: the engine sleeps (waking for packets) until this
+    /// long before the deadline, then polls the socket. Our default 30 us, above the sleep
+    /// overshoot measured on the 2-core CI machine with 1 ns timer slack (docs/protocol.md).
+    pub spin_s: f64,
+}
+
+impl Default for RealtimeParams {
+    fn default() -> Self {
+        Self {
+            listen: "127.0.0.1:47000".into(),
+            duration_s: 60.0,
+            max_force_n: 12.0,
+            max_force_step_n: 0.5,
+            ramp_in_s: 0.2,
+            watchdog_periods: 50,
+            connect_timeout_s: 30.0,
+            deadline_offset_periods: 0.5,
+            spin_s: 30e-6,
+        }
+    }
+}
+
+impl RealtimeParams {
+    /// Periods of the ramp-in at sample period `t` [s].
+    pub fn ramp_in_periods(&self, t: f64) -> u64 {
+        (self.ramp_in_s / t - 1e-9).ceil().max(0.0) as u64
+    }
+
+    /// Periods of the session at sample period `t` [s].
+    pub fn duration_periods(&self, t: f64) -> u64 {
+        (self.duration_s / t).round().max(1.0) as u64
+    }
+
+    /// Smallest watchdog that lets the force ramp from the cap to zero within the step limit.
+    pub fn min_watchdog_periods(&self) -> u32 {
+        let r = (self.max_force_n / self.max_force_step_n * (1.0 - 1e-12)).ceil();
+        if r.is_finite() {
+            r.clamp(1.0, 4e9) as u32
+        } else {
+            u32::MAX
+        }
+    }
+}
+
 /// A whole scenario: one section per block.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -567,6 +647,8 @@ pub struct Scenario {
     pub coupling: CouplingParams,
     /// Stability criterion.
     pub stability: StabilityParams,
+    /// Real-time engine and its safety layer.
+    pub realtime: RealtimeParams,
 }
 
 /// A range check for one parameter.
@@ -864,6 +946,53 @@ impl Scenario {
             st.oscillation_threshold_m_per_s,
             Positive,
         )?;
+        self.validate_realtime()
+    }
+
+    fn validate_realtime(&self) -> Result<(), ScenarioError> {
+        use Range::*;
+        let r = &self.realtime;
+        if r.listen.parse::<std::net::SocketAddr>().is_err() {
+            return Err(ScenarioError::OutOfRange {
+                key: "realtime.listen".into(),
+                value: format!("{:?}", r.listen),
+                allowed: "an IP address and port, e.g. 127.0.0.1:47000".into(),
+            });
+        }
+        let rate = self.sampling.rate_hz;
+        check(
+            "realtime.duration_s",
+            r.duration_s,
+            Between(1.0 / rate, 3600f64.min(1e7 / rate)),
+        )?;
+        check("realtime.max_force_n", r.max_force_n, Between(1e-9, 1e4))?;
+        check(
+            "realtime.max_force_step_n",
+            r.max_force_step_n,
+            Between(1e-12, 1e4),
+        )?;
+        check("realtime.ramp_in_s", r.ramp_in_s, Between(0.0, 3600.0))?;
+        let min_n = r.min_watchdog_periods();
+        if r.watchdog_periods < min_n || r.watchdog_periods > 1_000_000 {
+            return Err(ScenarioError::OutOfRange {
+                key: "realtime.watchdog_periods".into(),
+                value: r.watchdog_periods.to_string(),
+                allowed: format!(
+                    "an integer in [{min_n}, 1000000] (at least realtime.max_force_n / realtime.max_force_step_n, so the force can ramp to zero within it)"
+                ),
+            });
+        }
+        check(
+            "realtime.connect_timeout_s",
+            r.connect_timeout_s,
+            Between(1e-3, 86400.0),
+        )?;
+        check(
+            "realtime.deadline_offset_periods",
+            r.deadline_offset_periods,
+            Between(0.0, 0.999),
+        )?;
+        check("realtime.spin_s", r.spin_s, Between(0.0, 1.0 / rate))?;
         Ok(())
     }
 
@@ -1036,6 +1165,43 @@ mod tests {
         // Integers are accepted where floats are expected.
         let s = Scenario::load(None, &["sampling.rate_hz=2000".into()]).unwrap();
         assert_eq!(s.sampling.rate_hz, 2000.0);
+    }
+
+    #[test]
+    fn realtime_section_is_checked() {
+        let s = Scenario::default();
+        assert_eq!(s.realtime.min_watchdog_periods(), 24);
+        assert_eq!(s.realtime.ramp_in_periods(1e-3), 200);
+        assert_eq!(s.realtime.duration_periods(1e-4), 600_000);
+        let cases: &[(&str, &str)] = &[
+            ("realtime.listen=\"localhost\"", "realtime.listen"),
+            ("realtime.max_force_n=0", "realtime.max_force_n"),
+            ("realtime.max_force_step_n=-1", "realtime.max_force_step_n"),
+            ("realtime.watchdog_periods=10", "[24, 1000000]"),
+            ("realtime.duration_s=nan", "realtime.duration_s"),
+            ("realtime.duration_s=5000", "realtime.duration_s"),
+            (
+                "realtime.deadline_offset_periods=1",
+                "realtime.deadline_offset_periods",
+            ),
+            ("realtime.spin_s=0.01", "realtime.spin_s"),
+            ("realtime.colour=1", "no parameter `colour`"),
+        ];
+        for (o, needle) in cases {
+            let e = Scenario::load(None, &[o.to_string()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle) && !e.contains('\n'), "{o}: {e}");
+        }
+        let s = Scenario::load(
+            None,
+            &[
+                "realtime.listen=\"0.0.0.0:9\"".into(),
+                "realtime.watchdog_periods=24".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.realtime.listen, "0.0.0.0:9");
     }
 
     #[test]
