@@ -100,6 +100,18 @@ impl<E: Environment> HapticLoop<E> {
     /// One sample: `x` is the measured device position [m]. Returns the force to hold.
     pub fn sample(&mut self, x: f64) -> Result<LoopOutput, EnvironmentError> {
         let v = self.velocity.update(x);
+        self.sample_given_velocity(x, v)
+    }
+
+    /// One sample with the velocity measured by the device `v` [m/s] in place of the
+    /// estimate (the real-time engine, when the driver sends one); the estimator still sees
+    /// `x`, so later [`sample`](Self::sample) calls difference against it.
+    pub fn sample_with_velocity(&mut self, x: f64, v: f64) -> Result<LoopOutput, EnvironmentError> {
+        self.velocity.update(x);
+        self.sample_given_velocity(x, v)
+    }
+
+    fn sample_given_velocity(&mut self, x: f64, v: f64) -> Result<LoopOutput, EnvironmentError> {
         let input = match &self.coupling {
             Some(c) => c.proxy(x, |xp| self.env.probe(xp, v)),
             None => x,
