@@ -10,6 +10,7 @@ pub mod experiment;
 pub mod integrate;
 pub mod passivity;
 pub mod physics;
+pub mod realtime;
 pub mod report;
 pub mod scenario;
 pub mod sim;
