@@ -1,4 +1,4 @@
-//! Command-line interface: `run`, `force-curve`.
+//! Command-line interface: `run`, `passivity`, `force-curve`, `serve`.
 //!
 //! Exit status: 0 on success, 2 for bad input (arguments, scenario, overrides), 1 when a run
 //! fails (divergence, output error). Every error is one line on standard error.
@@ -82,6 +82,26 @@ enum Command {
         /// Stage positions per branch.
         #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(10..=1_000_000))]
         points: u32,
+    },
+    /// Run the loop in real time against a device driver over UDP (docs/protocol.md).
+    #[command(
+        after_help = "Example:\n  nanotele serve --listen 127.0.0.1:47000 --rate 1000 --duration 10 --out out/serve\n  cargo run --release --example driver -- --connect 127.0.0.1:47000 --rate 1000\n\nPrints `listening on ADDR`, waits for the driver's first packet, runs until the duration, a fault or Ctrl-C, then writes DIR/timeseries.csv (one row per period), DIR/summary.json and DIR/timing.json. Exit 1 if the session faulted (files still written)."
+    )]
+    Serve {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// UDP address to bind (overrides `realtime.listen`; loopback unless named here).
+        #[arg(long, value_name = "ADDR:PORT")]
+        listen: Option<String>,
+        /// Loop rate [Hz] (overrides `sampling.rate_hz`).
+        #[arg(long, value_name = "HZ")]
+        rate: Option<f64>,
+        /// Session length from the driver's first packet [s] (overrides `realtime.duration_s`).
+        #[arg(long, value_name = "S")]
+        duration: Option<f64>,
+        /// Output folder.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
     },
 }
 
@@ -205,5 +225,64 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             );
             Ok(())
         }
+        Command::Serve {
+            scenario,
+            listen,
+            rate,
+            duration,
+            out,
+        } => serve(scenario, listen, rate, duration, out),
     }
+}
+
+/// Set by Ctrl-C (SIGINT) or SIGTERM: the session ramps its force down and ends.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+fn serve(
+    mut args: ScenarioArgs,
+    listen: Option<String>,
+    rate: Option<f64>,
+    duration: Option<f64>,
+    out: PathBuf,
+) -> Result<(), Failure> {
+    if let Some(l) = listen {
+        args.set.push(format!("realtime.listen={l:?}"));
+    }
+    if let Some(r) = rate {
+        args.set.push(format!("sampling.rate_hz={r:?}"));
+    }
+    if let Some(d) = duration {
+        args.set.push(format!("realtime.duration_s={d:?}"));
+    }
+    let s = load(&args)?;
+    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")
+        .map_err(failed)?;
+    let rec = nanotele::realtime::serve(&s, &STOP, |a| {
+        use std::io::Write;
+        println!("listening on {a}");
+        let _ = std::io::stdout().flush();
+    })
+    .map_err(failed)?;
+    nanotele::realtime::write_session(&out, &rec, &s)
+        .context("writing outputs")
+        .map_err(failed)?;
+    let (sm, t) = (&rec.summary, &rec.timing);
+    println!(
+        "{} periods ({} stale), {} packets dropped, max force {:.3} N, jitter {}, round trip p50 {:.1} us p99.9 {:.1} us -> {}",
+        sm.periods,
+        sm.stale_periods,
+        sm.dropped,
+        sm.max_device_force_n,
+        t.jitter,
+        t.round_trip.p50_us,
+        t.round_trip.p999_us,
+        out.display()
+    );
+    if let Some(f) = &sm.fault {
+        return Err(failed(anyhow::anyhow!(
+            "session faulted: {f} (outputs written)"
+        )));
+    }
+    Ok(())
 }
