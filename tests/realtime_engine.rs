@@ -467,3 +467,22 @@ fn timing_on_the_mock_clock_is_the_designed_phase() {
     assert_eq!(rt.timing.overruns, 0);
     assert!(rt.rows.iter().all(|r| r.reply_sent));
 }
+
+/// A first packet 200 us late anchors the schedule badly; the phase tracking brings the wait
+/// from arrival to deadline back to the offset (500 us at 1 kHz) within 100 periods.
+#[test]
+fn phase_tracking_corrects_a_late_first_packet() {
+    let s = neutral(&["task.duration_s=0.3", "realtime.watchdog_periods=5"]);
+    let xs = vec![0.0; 300];
+    let rt = replay(&s, &xs, |k| if k == 0 { 200_000 } else { 0 });
+    let wait: Vec<f64> = rt.rows[..300].iter().map(|r| r.round_trip_us).collect();
+    assert_eq!(wait[0], 500.0);
+    assert!((wait[1] - 700.0).abs() < 1e-9, "{}", wait[1]);
+    assert!(wait.windows(2).skip(1).all(|w| w[1] <= w[0]), "monotone");
+    assert!(
+        wait[100..].iter().all(|w| (w - 500.0).abs() < 1.0),
+        "{:?}",
+        &wait[95..105]
+    );
+    assert!(rt.rows[..300].iter().all(|r| r.fresh));
+}

@@ -3,8 +3,14 @@
 //!
 //! Waiting for a deadline: sleep in [`Transport::wait`] (which wakes for each packet, so its
 //! arrival time is known) until `spin` before the deadline, then poll the socket without
-//! sleeping until the deadline. A late period is run at once; deadlines never slip, so a
-//! late period does not shift the later ones. No real-time scheduling class is used.
+//! sleeping until the deadline. A late period is run at once; a late period does not shift
+//! the later deadlines. No real-time scheduling class is used.
+//!
+//! Phase tracking: the first packet's arrival may be unrepresentative (a driver's first tick
+//! is often late), and a driver on another machine ticks on another clock. So the deadlines
+//! follow the driver's packet stream: each period that uses a new packet moves the schedule
+//! by 1/16 of that packet's arrival error (arrival minus its expected time, the deadline less
+//! the offset), clipped to T/100. Packets that arrive on schedule move nothing.
 
 use super::clock::Clock;
 use super::engine::Engine;
@@ -95,10 +101,12 @@ fn run_inner<E: Environment, C: Clock, T: Transport>(
             engine.intake(from, &buf[..n], clock.now_ns());
         }
     };
-    let t0 = first + timing.offset_ns;
+    // deadlines t0 + k T, with t0 moved by the phase tracking
+    let mut t0 = (first + timing.offset_ns) as i128;
+    let clip = (timing.period_ns / 100) as i128;
     let mut k: u64 = 0;
     loop {
-        let deadline = t0 + k * timing.period_ns;
+        let deadline = (t0 + (k * timing.period_ns) as i128).max(0) as u64;
         loop {
             let now = clock.now_ns();
             if now >= deadline {
@@ -117,6 +125,10 @@ fn run_inner<E: Environment, C: Clock, T: Transport>(
         let wake = clock.now_ns();
         while let Some((n, from)) = transport.wait(&mut buf, 0)? {
             engine.intake(from, &buf[..n], clock.now_ns());
+        }
+        if let Some(arrival) = engine.pending_received_ns() {
+            let expected = deadline as i128 - timing.offset_ns as i128;
+            t0 += ((arrival as i128 - expected) / 16).clamp(-clip, clip);
         }
         let reply = engine.step(deadline, wake, stop.load(Ordering::Relaxed));
         let ok = match reply.to {
