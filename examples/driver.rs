@@ -6,9 +6,9 @@
 //!     cargo run --release --example driver -- --connect 127.0.0.1:47000
 //!
 //! It ticks at the scenario's rate on its own clock (absolute deadlines, like a device's
-//! servo loop): each tick it reads the emulated encoder, sends the position, waits up to 0.9 T
-//! for the reply to that packet, holds the newest force over the period and propagates the
-//! device. It stops when the engine ends the session, after `--duration`, or with exit 1 when
+//! servo loop): each tick it holds the newest force over the period just ended (the reply to
+//! that period's packet when it came in time, which makes the trajectory the offline run's),
+//! propagates the device, reads the emulated encoder and sends the position. It stops when the engine ends the session, after `--duration`, or with exit 1 when
 //! the engine stays silent for `--timeout`. `--out FILE` writes its own timing (round trip on
 //! the driver's clock, tick lateness) as JSON. A driver for a real device keeps the same
 //! loop with the device SDK's servo callback in place of the emulation, and should zero its
@@ -63,7 +63,7 @@ struct Args {
 struct DriverReport {
     ticks: u64,
     replies: u64,
-    /// Ticks whose reply did not arrive within 0.9 T (the last force was held).
+    /// Ticks whose reply did not arrive before the next tick (the last force was held).
     late_ticks: u64,
     ended: bool,
     faulted: bool,
@@ -98,7 +98,6 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let clock = MonotonicClock::new();
     let period = (s.period_s() * 1e9).round() as u64;
     let spin = (a.spin_us * 1e3) as u64;
-    let window = period * 9 / 10;
     let max_ticks = (a.duration / s.period_s()).ceil() as u64;
     let timeout = (a.timeout * 1e9) as u64;
     let mut dev = EmulatedDevice::new(&s);
@@ -107,8 +106,8 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let mut applied: Option<u64> = None; // sequence of the reply applied last
     let (mut replies, mut late, mut rtt, mut lateness) = (0u64, 0u64, vec![], vec![]);
     let mut last_reply_ns = clock.now_ns();
-    let (mut ended, mut faulted) = (false, false);
-    let start = clock.now_ns() + period;
+    let (mut ended, mut faulted, mut silent) = (false, false, false);
+    let start = clock.now_ns();
     let mut receive = |net: &mut UdpTransport,
                        timeout_ns: u64,
                        newest: &mut Option<ForcePacket>,
@@ -128,22 +127,43 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
         Ok(true)
     };
-    let mut j: u64 = 0;
     println!("driving {} at {} Hz", a.connect, 1.0 / s.period_s());
-    while j < max_ticks {
-        let tick = start + j * period;
-        // until the tick: sleep, waking for late replies, then spin
-        loop {
-            let now = clock.now_ns();
-            if now >= tick {
+    let mut j: u64 = 0;
+    loop {
+        if j > 0 {
+            // until tick j: sleep (waking for replies), then poll; then hold the newest
+            // force over period j - 1 (the reply to packet j - 1 if it came in time)
+            let tick = start + j * period;
+            loop {
+                let now = clock.now_ns();
+                if now >= tick {
+                    break;
+                }
+                let sleep = (tick - now).saturating_sub(spin);
+                if !receive(&mut net, sleep, &mut newest, &mut last_reply_ns)? && sleep == 0 {
+                    clock.relax();
+                }
+            }
+            while receive(&mut net, 0, &mut newest, &mut last_reply_ns)? {}
+            lateness.push(clock.now_ns().saturating_sub(tick) as f64 * 1e-3);
+            if newest.is_none_or(|q| q.sequence + 1 < j) {
+                late += 1;
+            }
+            let fresh = newest.filter(|q| applied.is_none_or(|s| q.sequence > s));
+            if let Some(q) = fresh {
+                applied = Some(q.sequence);
+                ended |= q.status.has(Status::ENDED);
+                faulted |= q.status.has(Status::FAULTED);
+            }
+            dev.advance(fresh.map(|q| (q.force_n, q.penetration_m)));
+            if ended || j >= max_ticks {
                 break;
             }
-            let sleep = (tick - now).saturating_sub(spin);
-            if !receive(&mut net, sleep, &mut newest, &mut last_reply_ns)? && sleep == 0 {
-                clock.relax();
+            if clock.now_ns().saturating_sub(last_reply_ns) > timeout {
+                silent = true;
+                break;
             }
         }
-        lateness.push(clock.now_ns().saturating_sub(tick) as f64 * 1e-3);
         let x = dev.measure();
         let v = a.send_velocity.then(|| dev.state().1);
         let p = StatePacket {
@@ -153,35 +173,7 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
             velocity_m_per_s: v,
         };
         let _ = net.send_to(&p.encode(), a.connect);
-        // wait for the reply to this packet
-        while newest.is_none_or(|q| q.sequence < j) {
-            let now = clock.now_ns();
-            if now >= tick + window {
-                late += 1;
-                break;
-            }
-            receive(
-                &mut net,
-                tick + window - now,
-                &mut newest,
-                &mut last_reply_ns,
-            )?;
-        }
-        let fresh = newest.filter(|q| applied.is_none_or(|s| q.sequence > s));
-        if let Some(q) = fresh {
-            applied = Some(q.sequence);
-            ended |= q.status.has(Status::ENDED);
-            faulted |= q.status.has(Status::FAULTED);
-        }
-        dev.advance(fresh.map(|q| (q.force_n, q.penetration_m)));
-        newest = None;
         j += 1;
-        if ended {
-            break;
-        }
-        if clock.now_ns().saturating_sub(last_reply_ns) > timeout {
-            break;
-        }
     }
     let report = DriverReport {
         ticks: j,
@@ -209,7 +201,7 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
     if let Some(path) = &a.out {
         nanotele::report::write_json(path, &report)?;
     }
-    if !ended && j < max_ticks {
+    if silent {
         eprintln!(
             "error: no reply from {} for {} s; stopping",
             a.connect, a.timeout
