@@ -245,7 +245,11 @@ fn serve_and_driver_processes_then_the_driver_dies() {
 #[test]
 fn ctrl_c_ramps_down_and_writes_the_files() {
     let dir = tmp("sigint");
-    let (mut srv, addr) = serve(&dir, &["--duration", "30"]);
+    // a long watchdog: a stalled driver on a loaded machine must not fault this session
+    let (mut srv, addr) = serve(
+        &dir,
+        &["--duration", "30", "--set", "realtime.watchdog_periods=500"],
+    );
     let drv_out = dir.join("driver.json");
     let mut drv = driver(&addr, &["--out", drv_out.to_str().unwrap()]);
     std::thread::sleep(Duration::from_millis(1000));
