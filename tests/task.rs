@@ -132,3 +132,18 @@ fn meniscus_adds_adhesion_on_retraction() {
         base.min_tip_force_n
     );
 }
+
+#[test]
+fn scenario_files_are_the_documented_defaults() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ten = Scenario::from_file(&root.join("scenarios/paper-10gpa.toml")).unwrap();
+    assert_eq!(
+        ten,
+        Scenario::default(),
+        "paper-10gpa.toml lists every default"
+    );
+    let one = Scenario::from_file(&root.join("scenarios/paper-1gpa.toml")).unwrap();
+    let mut expected = Scenario::default();
+    expected.tip_sample.youngs_modulus_pa = 1e9;
+    assert_eq!(one, expected);
+}
