@@ -206,6 +206,11 @@ enum Command {
         /// Session length from the driver's first packet [s] (overrides `realtime.duration_s`).
         #[arg(long, value_name = "S")]
         duration: Option<f64>,
+        /// A trained network (`nanotele train`): it renders the environment, with the physics
+        /// alongside for the display (the paper's Fig. 8); the velocity estimate becomes the
+        /// high-gain observer the network was trained on unless `velocity.method` is set.
+        #[arg(long, value_name = "MODEL.json")]
+        model: Option<PathBuf>,
         /// Output folder.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -567,8 +572,9 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             listen,
             rate,
             duration,
+            model,
             out,
-        } => serve(scenario, listen, rate, duration, out),
+        } => serve(scenario, listen, rate, duration, model, out),
     }
 }
 
@@ -580,6 +586,7 @@ fn serve(
     listen: Option<String>,
     rate: Option<f64>,
     duration: Option<f64>,
+    model: Option<PathBuf>,
     out: PathBuf,
 ) -> Result<(), Failure> {
     if let Some(l) = listen {
@@ -591,11 +598,30 @@ fn serve(
     if let Some(d) = duration {
         args.set.push(format!("realtime.duration_s={d:?}"));
     }
+    if model.is_some()
+        && !args
+            .set
+            .iter()
+            .any(|o| o.trim_start().starts_with("velocity.method"))
+    {
+        // the network was trained on observed velocities (`nanotele collect`)
+        args.set.push("velocity.method=high-gain-observer".into());
+    }
     let s = load(&args)?;
+    let model = model
+        .map(|p| {
+            nanotele::surrogate::model_file::ModelFile::load(&p)
+                .map_err(|e| anyhow::anyhow!("--model {}: {e}", p.display()))
+        })
+        .transpose()
+        .map_err(bad_input)?;
+    if let Some(m) = &model {
+        nanotele::environment::neural::NeuralEnvironment::new(m, &s).map_err(bad_input)?;
+    }
     ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the Ctrl-C handler")
         .map_err(failed)?;
-    let rec = nanotele::realtime::serve(&s, &STOP, |a| {
+    let rec = nanotele::realtime::serve_with_model(&s, model.as_ref(), &STOP, |a| {
         use std::io::Write;
         println!("listening on {a}");
         let _ = std::io::stdout().flush();

@@ -50,6 +50,9 @@ pub enum ServeError {
     /// The environment could not be built (e.g. the curve file).
     #[error(transparent)]
     Setup(#[from] crate::sim::SetupError),
+    /// The model given does not fit a neural environment.
+    #[error(transparent)]
+    Neural(#[from] crate::environment::neural::NeuralError),
 }
 
 /// Bind `s.realtime.listen`, call `on_bound` with the address bound (port 0 picks a free
@@ -57,6 +60,18 @@ pub enum ServeError {
 /// fault, or `stop`.
 pub fn serve(
     s: &Scenario,
+    stop: &AtomicBool,
+    on_bound: impl FnOnce(SocketAddr),
+) -> Result<SessionRecord, ServeError> {
+    serve_with_model(s, None, stop, on_bound)
+}
+
+/// As [`serve`]; with a model, the trained network psi(x, v) is the environment the device
+/// feels (the paper's final architecture, Fig. 8: Miller's alpha from psi at every sample),
+/// with the physics AFM chain alongside for the operator's display and the reference force.
+pub fn serve_with_model(
+    s: &Scenario,
+    model: Option<&crate::surrogate::model_file::ModelFile>,
     stop: &AtomicBool,
     on_bound: impl FnOnce(SocketAddr),
 ) -> Result<SessionRecord, ServeError> {
@@ -68,6 +83,13 @@ pub fn serve(
     let socket = UdpSocket::bind(&addr).map_err(bind_err)?;
     let local = socket.local_addr().map_err(bind_err)?;
     let mut transport = UdpTransport::new(socket).map_err(bind_err)?;
+    if let Some(m) = model {
+        let env = crate::environment::shadow::Shadowed {
+            rendered: crate::environment::neural::NeuralEnvironment::new(m, s)?,
+            shadow: AfmEnvironment::new(s),
+        };
+        return Ok(session(s, env, &mut transport, local, stop, on_bound));
+    }
     Ok(match s.environment.kind {
         EnvironmentKind::Afm => session(
             s,
