@@ -50,61 +50,38 @@ fn default_run_3_s_adaptive() -> usize {
     run_indentation(&s).rows.len()
 }
 
+/// Miller's alpha and b* for one sample of `env` at (x, v), as the loop computes them.
+fn alpha_and_damping<E: Environment>(bencher: divan::Bencher, env: &E, x: f64, v: f64) {
+    use nanotele::control::damping::{DampingMode, LocalController};
+    use nanotele::passivity::miller::{FiniteDifference, alpha};
+    let c = LocalController {
+        mode: DampingMode::Adaptive,
+        fixed: 0.0,
+        delta_available: 0.01,
+        margin_fraction: 0.1,
+        cap: 5.0,
+    };
+    let fd = FiniteDifference::default();
+    bencher.bench_local(|| {
+        let a = alpha(|x, v| env.probe(x, v), divan::black_box(x), v, 1e-3, &fd).unwrap();
+        c.damping(a.alpha_n_s_per_m)
+    });
+}
+
 /// Miller's alpha and b* for one sample on the AFM environment in contact.
 #[divan::bench]
 fn alpha_and_damping_afm_in_contact(bencher: divan::Bencher) {
-    use nanotele::control::damping::{DampingMode, LocalController};
-    use nanotele::passivity::miller::{FiniteDifference, alpha};
     let s = Scenario::default();
     let mut env = AfmEnvironment::new(&s);
     for k in 0..2000 {
         env.step(0.029 * (k as f64 / 1500.0).min(1.0), 0.0).unwrap();
     }
-    let c = LocalController {
-        mode: DampingMode::Adaptive,
-        fixed: 0.0,
-        delta_available: 0.01,
-        margin_fraction: 0.1,
-        cap: 5.0,
-    };
-    let fd = FiniteDifference::default();
-    bencher.bench_local(|| {
-        let a = alpha(
-            |x, v| env.probe(x, v),
-            divan::black_box(0.029),
-            0.0,
-            1e-3,
-            &fd,
-        )
-        .unwrap();
-        c.damping(a.alpha_n_s_per_m)
-    });
+    alpha_and_damping(bencher, &env, 0.029, 0.0);
 }
 
 /// Miller's alpha and b* for one sample on the linear wall.
 #[divan::bench]
 fn alpha_and_damping_wall(bencher: divan::Bencher) {
-    use nanotele::control::damping::{DampingMode, LocalController};
-    use nanotele::environment::wall::WallEnvironment;
-    use nanotele::passivity::miller::{FiniteDifference, alpha};
-    let env = WallEnvironment::new(&Scenario::default().wall);
-    let c = LocalController {
-        mode: DampingMode::Adaptive,
-        fixed: 0.0,
-        delta_available: 0.01,
-        margin_fraction: 0.1,
-        cap: 5.0,
-    };
-    let fd = FiniteDifference::default();
-    bencher.bench_local(|| {
-        let a = alpha(
-            |x, v| env.probe(x, v),
-            divan::black_box(0.02),
-            0.01,
-            1e-3,
-            &fd,
-        )
-        .unwrap();
-        c.damping(a.alpha_n_s_per_m)
-    });
+    let env = nanotele::environment::wall::WallEnvironment::new(&Scenario::default().wall);
+    alpha_and_damping(bencher, &env, 0.02, 0.01);
 }
