@@ -129,6 +129,11 @@ enum Command {
         /// Seed of the design and of the split.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Build the dataset from recorded session folders (`serve` or `run` outputs:
+        /// timeseries.csv + summary.json) instead of simulating; repeatable, at least 3 per
+        /// material.
+        #[arg(long = "from-recording", value_name = "DIR")]
+        from_recording: Vec<PathBuf>,
     },
     /// Train a network psi on a dataset by Levenberg-Marquardt (trainlm's schedule).
     #[command(
@@ -382,13 +387,19 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             out,
             runs,
             seed,
+            from_recording,
         } => {
             use nanotele::experiment::collect::{CollectError, collect, write};
             let s = load(&scenario)?;
-            let mut c = collect(&s, runs, seed).map_err(|e| match e {
-                CollectError::TooFewRuns(_) => bad_input(e),
-                _ => failed(e),
-            })?;
+            let mut c = if from_recording.is_empty() {
+                collect(&s, runs, seed).map_err(|e| match e {
+                    CollectError::TooFewRuns(_) => bad_input(e),
+                    _ => failed(e),
+                })?
+            } else {
+                nanotele::experiment::recording::from_recordings(&s, &from_recording)
+                    .map_err(bad_input)?
+            };
             write(&out, &mut c)
                 .context("writing outputs")
                 .map_err(failed)?;
@@ -397,7 +408,7 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
             println!(
                 "{} runs ({} per material: {}), {} samples; split {} training, {} validation, {} test runs{} -> {}",
                 m.runs.len(),
-                runs,
+                m.runs.len() / m.materials.len().max(1),
                 m.material_names(),
                 c.rows.len(),
                 m.split.training.len(),

@@ -6,5 +6,6 @@ pub mod dataset;
 pub mod demo;
 pub mod force_curve;
 pub mod learn;
+pub mod recording;
 pub mod task;
 pub mod velocity_study;
