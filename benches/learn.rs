@@ -32,6 +32,11 @@ static DATA: LazyLock<Dataset> = LazyLock::new(|| {
 });
 
 fn train(inputs: Inputs) -> usize {
+    train_strided(inputs, 1)
+}
+
+/// Training on every `stride`-th sample (`nanotele train --stride`).
+fn train_strided(inputs: Inputs, stride: usize) -> usize {
     let req = TrainRequest {
         inputs,
         material: None,
@@ -40,7 +45,7 @@ fn train(inputs: Inputs) -> usize {
         seed: 0,
         init: None,
         lm: Default::default(),
-        stride: 1,
+        stride,
     };
     let t = train_network(&DATA, &req, |_| {}).expect("trains");
     t.outcome.restarts.iter().map(|r| r.epochs).sum()
@@ -56,6 +61,20 @@ fn train_position(bencher: Bencher) {
 fn train_position_velocity(bencher: Bencher) {
     LazyLock::force(&DATA);
     bencher.bench(|| train(Inputs::PositionVelocity));
+}
+
+/// The same on every 10th sample (100 Hz of the 1 kHz recordings): the speed aim's setting.
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn train_position_stride_10(bencher: Bencher) {
+    LazyLock::force(&DATA);
+    bencher.bench(|| train_strided(Inputs::Position, 10));
+}
+
+/// Position-velocity network on every 10th sample.
+#[divan::bench(sample_count = 1, sample_size = 1)]
+fn train_position_velocity_stride_10(bencher: Bencher) {
+    LazyLock::force(&DATA);
+    bencher.bench(|| train_strided(Inputs::PositionVelocity, 10));
 }
 
 /// A network of the default size with the channels of the dataset (weights from Nguyen-Widrow:
