@@ -26,7 +26,7 @@
 
 use crate::control::velocity::HighGainObserverParams;
 use crate::experiment::dataset::{
-    COLUMNS, Column, Design, FORMAT, Material, Metadata, RunMeta, Split, SplitRule, VERSION, sha256,
+    Design, FORMAT, Material, Metadata, RunMeta, Split, SplitRule, VERSION, column_list, sha256,
 };
 use crate::experiment::task::Phase;
 use crate::experiment::velocity_study::estimates;
@@ -294,12 +294,6 @@ pub fn collect(
         runs.push(meta);
         rows.extend(data);
     }
-    let ids = |which: Split| -> Vec<u32> {
-        runs.iter()
-            .filter(|r: &&RunMeta| r.split == which)
-            .map(|r| r.id)
-            .collect()
-    };
     let c = &s.collect;
     let metadata = Metadata {
         format: FORMAT.to_string(),
@@ -313,22 +307,8 @@ pub fn collect(
             speed_factor_range: (c.speed_factor_min, c.speed_factor_max),
         },
         materials,
-        columns: COLUMNS
-            .iter()
-            .map(|(name, unit, d)| Column {
-                name: name.to_string(),
-                unit: unit.to_string(),
-                description: d.to_string(),
-            })
-            .collect(),
-        split: SplitRule {
-            validation_fraction: c.validation_fraction,
-            test_fraction: c.test_fraction,
-            rule: "whole runs; per material the same design points: round(fraction * n) (at least 1) to test and to validation by a seeded shuffle, the runs with the extreme depths and speed factors kept in training".into(),
-            training: ids(Split::Training),
-            validation: ids(Split::Validation),
-            test: ids(Split::Test),
-        },
+        columns: column_list(),
+        split: SplitRule::of_runs(c.validation_fraction, c.test_fraction, "whole runs; per material the same design points: round(fraction * n) (at least 1) to test and to validation by a seeded shuffle, the runs with the extreme depths and speed factors kept in training", &runs),
         runs,
         data_sha256: None,
         scenario: s.clone(),

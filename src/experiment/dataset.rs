@@ -183,6 +183,43 @@ pub struct SplitRule {
     pub test: Vec<u32>,
 }
 
+impl SplitRule {
+    /// The rule with the run ids of each set read off `runs`.
+    pub fn of_runs(
+        validation_fraction: f64,
+        test_fraction: f64,
+        rule: &str,
+        runs: &[RunMeta],
+    ) -> Self {
+        let ids = |which: Split| -> Vec<u32> {
+            runs.iter()
+                .filter(|r| r.split == which)
+                .map(|r| r.id)
+                .collect()
+        };
+        Self {
+            validation_fraction,
+            test_fraction,
+            rule: rule.to_string(),
+            training: ids(Split::Training),
+            validation: ids(Split::Validation),
+            test: ids(Split::Test),
+        }
+    }
+}
+
+/// [`COLUMNS`] as the metadata's column list.
+pub fn column_list() -> Vec<Column> {
+    COLUMNS
+        .iter()
+        .map(|(name, unit, d)| Column {
+            name: name.to_string(),
+            unit: unit.to_string(),
+            description: d.to_string(),
+        })
+        .collect()
+}
+
 /// The content of `metadata.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -16,7 +16,7 @@
 use crate::control::velocity::HighGainObserverParams;
 use crate::experiment::collect::{Collection, DataRow};
 use crate::experiment::dataset::{
-    COLUMNS, Column, Design, FORMAT, Material, Metadata, RunMeta, Split, SplitRule, VERSION,
+    Design, FORMAT, Material, Metadata, RunMeta, Split, SplitRule, VERSION, column_list,
 };
 use crate::experiment::task::Phase;
 use crate::experiment::velocity_study::estimates;
@@ -159,12 +159,6 @@ pub fn from_recordings(s: &Scenario, dirs: &[PathBuf]) -> Result<Collection, Rec
         });
         rows.extend(data);
     }
-    let ids = |which: Split| -> Vec<u32> {
-        runs.iter()
-            .filter(|r| r.split == which)
-            .map(|r| r.id)
-            .collect()
-    };
     let depths = runs.iter().map(|r| r.max_penetration_m);
     let depth_range_m = (
         depths.clone().fold(f64::INFINITY, f64::min),
@@ -178,25 +172,23 @@ pub fn from_recordings(s: &Scenario, dirs: &[PathBuf]) -> Result<Collection, Rec
         design: Design {
             method: format!(
                 "recordings: {}",
-                dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+                dirs.iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
             points: runs.len() as u32,
             depth_range_m,
             speed_factor_range: (1.0, 1.0),
         },
         materials,
-        columns: COLUMNS
-            .iter()
-            .map(|(name, unit, d)| Column { name: name.to_string(), unit: unit.to_string(), description: d.to_string() })
-            .collect(),
-        split: SplitRule {
-            validation_fraction: s.collect.validation_fraction,
-            test_fraction: s.collect.test_fraction,
-            rule: "whole recordings, per material in the order given: the last to test, the ones before them to validation, the rest to training".into(),
-            training: ids(Split::Training),
-            validation: ids(Split::Validation),
-            test: ids(Split::Test),
-        },
+        columns: column_list(),
+        split: SplitRule::of_runs(
+            s.collect.validation_fraction,
+            s.collect.test_fraction,
+            "whole recordings, per material in the order given: the last to test, the ones before them to validation, the rest to training",
+            &runs,
+        ),
         runs,
         data_sha256: None,
         scenario: s.clone(),
