@@ -15,12 +15,12 @@
 //! force itself when replies stop.
 
 use clap::Parser;
-use nanotele::realtime::clock::{Clock, MonotonicClock, tighten_timer_slack};
-use nanotele::realtime::emulator::EmulatedDevice;
-use nanotele::realtime::protocol::{ForcePacket, StatePacket, Status};
-use nanotele::realtime::timing::Percentiles;
-use nanotele::realtime::transport::{Transport, UdpTransport};
-use nanotele::scenario::Scenario;
+use nanotele_core::scenario::Scenario;
+use nanotele_rt::clock::{Clock, MonotonicClock, tighten_timer_slack};
+use nanotele_rt::emulator::EmulatedDevice;
+use nanotele_rt::protocol::{ForcePacket, StatePacket, Status};
+use nanotele_rt::timing::Percentiles;
+use nanotele_rt::transport::{Transport, UdpTransport};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -199,7 +199,7 @@ fn drive(a: &Args) -> Result<ExitCode, Box<dyn std::error::Error>> {
         }
     );
     if let Some(path) = &a.out {
-        nanotele::report::write_json(path, &report)?;
+        nanotele_lab::output::write_json(path, &report)?;
     }
     if silent {
         eprintln!(

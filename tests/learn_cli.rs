@@ -1,9 +1,9 @@
 //! `collect`, `train`, `eval` and `velocity` through the binary: outputs, the design and the
 //! split, and bad input (one line, exit status 2, no panic, no model file written).
 
-use nanotele::surrogate::mlp::{Layout, Mlp};
-use nanotele::surrogate::model_file::{ModelFile, Quantity, TrainingMeta};
-use nanotele::surrogate::norm::{MinMaxScaler, Normaliser};
+use nanotele_core::surrogate::mlp::{Layout, Mlp};
+use nanotele_core::surrogate::model_file::{ModelFile, Quantity, TrainingMeta};
+use nanotele_core::surrogate::norm::{MinMaxScaler, Normaliser};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -431,15 +431,14 @@ fn bad_models_are_refused_with_one_line() {
     )
     .unwrap();
     let meta = ModelFile::load(&f.position).unwrap().training;
-    ModelFile::new(
+    let m = ModelFile::new(
         &mlp,
         &[Quantity::new("x_m1", "m")],
         &Quantity::new("rendered_force_n", "N"),
         TrainingMeta { ..meta },
     )
-    .unwrap()
-    .save(&other)
     .unwrap();
+    nanotele_lab::output::save_model(&m, &other).unwrap();
     let out = dir.join("out");
     let eval = |model: &Path, extra: &[&str]| {
         let mut args = vec![

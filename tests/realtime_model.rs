@@ -2,14 +2,16 @@
 //! offline loop and the engine give the same forces for the same device trajectory, and a bad
 //! model file is refused with exit status 2.
 
-use nanotele::environment::{afm::AfmEnvironment, neural::NeuralEnvironment, shadow::Shadowed};
-use nanotele::experiment::{collect, dataset::Dataset, learn};
-use nanotele::realtime::clock::MockClock;
-use nanotele::realtime::engine::{Engine, TimingContext};
-use nanotele::realtime::protocol::StatePacket;
-use nanotele::realtime::runner::{RunOutcome, RunnerTiming, run};
-use nanotele::realtime::transport::MemoryTransport;
-use nanotele::scenario::Scenario;
+use nanotele_core::environment::{
+    afm::AfmEnvironment, neural::NeuralEnvironment, shadow::Shadowed,
+};
+use nanotele_core::scenario::Scenario;
+use nanotele_lab::experiment::{collect, dataset::Dataset, learn};
+use nanotele_rt::clock::MockClock;
+use nanotele_rt::engine::{Engine, TimingContext};
+use nanotele_rt::protocol::StatePacket;
+use nanotele_rt::runner::{RunOutcome, RunnerTiming, run};
+use nanotele_rt::transport::MemoryTransport;
 use std::net::SocketAddr;
 use std::rc::Rc;
 use std::sync::atomic::AtomicBool;
@@ -30,7 +32,7 @@ fn engine_with_a_network_gives_the_offline_forces() {
         restarts: 1,
         seed: 0,
         init: None,
-        lm: nanotele::surrogate::lm::LmOptions {
+        lm: nanotele_core::surrogate::lm::LmOptions {
             max_epochs: 20,
             ..Default::default()
         },
@@ -56,7 +58,7 @@ fn engine_with_a_network_gives_the_offline_forces() {
         rendered: NeuralEnvironment::new(&model, &s).unwrap(),
         shadow: AfmEnvironment::new(&s),
     };
-    let off = nanotele::sim::run_with(&s, env());
+    let off = nanotele_core::sim::run_with(&s, env());
     let xs: Vec<f64> = off.rows.iter().map(|r| r.encoder_position_m).collect();
     let clock = Rc::new(MockClock::at(0));
     let mut t = MemoryTransport::new(clock.clone());

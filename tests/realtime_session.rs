@@ -3,13 +3,13 @@
 //! assertion is structural (what the record contains), not a timing figure, and every wait is
 //! bounded.
 
-use nanotele::environment::afm::AfmEnvironment;
-use nanotele::realtime::clock::MockClock;
-use nanotele::realtime::engine::{Engine, TimingContext};
-use nanotele::realtime::protocol::{STATE_LEN, StatePacket, Status};
-use nanotele::realtime::runner::{RunnerTiming, run};
-use nanotele::realtime::transport::MemoryTransport;
-use nanotele::scenario::Scenario;
+use nanotele_core::environment::afm::AfmEnvironment;
+use nanotele_core::scenario::Scenario;
+use nanotele_rt::clock::MockClock;
+use nanotele_rt::engine::{Engine, TimingContext};
+use nanotele_rt::protocol::{STATE_LEN, StatePacket, Status};
+use nanotele_rt::runner::{RunnerTiming, run};
+use nanotele_rt::transport::MemoryTransport;
 use serde::Deserialize;
 use std::io::{BufRead, BufReader};
 use std::net::{SocketAddr, UdpSocket};
@@ -362,13 +362,13 @@ fn bad_datagrams_and_a_flood_over_udp() {
     )
     .unwrap();
     s.task.duration_s = duration;
-    let off = nanotele::sim::run(&s).unwrap();
+    let off = nanotele_core::sim::run(&s).unwrap();
     let xs: Vec<f64> = off.rows.iter().map(|r| r.encoder_position_m).collect();
     let (tx, rx) = mpsc::channel();
     let stop = Arc::new(AtomicBool::new(false));
     let (s2, st2) = (s.clone(), stop.clone());
     let server = std::thread::spawn(move || {
-        nanotele::realtime::serve(&s2, &st2, |a| tx.send(a).unwrap()).unwrap()
+        nanotele_rt::serve(&s2, AfmEnvironment::new(&s2), &st2, |a| tx.send(a).unwrap()).unwrap()
     });
     let addr: SocketAddr = rx.recv_timeout(Duration::from_secs(20)).unwrap();
     let me = UdpSocket::bind("127.0.0.1:0").unwrap();

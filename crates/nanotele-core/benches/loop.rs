@@ -1,0 +1,87 @@
+//! Benchmarks of the sampled loop (issue: foundation). Run: `cargo bench --bench loop`.
+//!
+//! - one 1 ms sample of the slave side in free motion (far field) and in contact;
+//! - the whole default 3 s run (3000 samples) on E = 10 GPa.
+
+use nanotele_core::environment::{Environment, afm::AfmEnvironment};
+use nanotele_core::physics::slave::SlaveSide;
+use nanotele_core::scenario::Scenario;
+use nanotele_core::sim::run_indentation;
+
+fn main() {
+    divan::main();
+}
+
+/// A slave side settled in free motion, 5 nm from the surface.
+#[divan::bench]
+fn slave_sample_free_motion(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    let mut sl = SlaveSide::from_scenario(&s);
+    sl.settle(5e-9);
+    bencher.bench_local(|| sl.advance(divan::black_box(5e-9)).unwrap());
+}
+
+/// A slave side pressed about 2 nm into the 10 GPa sample (a default-run state).
+#[divan::bench]
+fn slave_sample_in_contact(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    let mut env = AfmEnvironment::new(&s);
+    // walk the command into contact and let it settle there
+    let x_target = 0.029; // master position [m] that indents by about 2 nm
+    for k in 0..2000 {
+        let x = x_target * (k as f64 / 1500.0).min(1.0);
+        env.step(x, 0.0).unwrap();
+    }
+    assert!(env.penetration() > 1.5e-9);
+    let u = s.scaling.position * x_target;
+    bencher.bench_local(|| env.slave.advance(divan::black_box(u)).unwrap());
+}
+
+/// The whole default run: 3 s of the indentation task at 1 kHz.
+#[divan::bench(sample_count = 20)]
+fn default_run_3_s() -> usize {
+    run_indentation(&Scenario::default()).rows.len()
+}
+
+/// The whole default run with adaptive damping (the stability machinery on every sample).
+#[divan::bench(sample_count = 20)]
+fn default_run_3_s_adaptive() -> usize {
+    let s = Scenario::load(None, &["damping.mode=adaptive".into()]).unwrap();
+    run_indentation(&s).rows.len()
+}
+
+/// Miller's alpha and b* for one sample of `env` at (x, v), as the loop computes them.
+fn alpha_and_damping<E: Environment>(bencher: divan::Bencher, env: &E, x: f64, v: f64) {
+    use nanotele_core::control::damping::{DampingMode, LocalController};
+    use nanotele_core::passivity::miller::{FiniteDifference, alpha};
+    let c = LocalController {
+        mode: DampingMode::Adaptive,
+        fixed: 0.0,
+        delta_available: 0.01,
+        margin_fraction: 0.1,
+        cap: 5.0,
+    };
+    let fd = FiniteDifference::default();
+    bencher.bench_local(|| {
+        let a = alpha(|x, v| env.probe(x, v), divan::black_box(x), v, 1e-3, &fd).unwrap();
+        c.damping(a.alpha_n_s_per_m)
+    });
+}
+
+/// Miller's alpha and b* for one sample on the AFM environment in contact.
+#[divan::bench]
+fn alpha_and_damping_afm_in_contact(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    let mut env = AfmEnvironment::new(&s);
+    for k in 0..2000 {
+        env.step(0.029 * (k as f64 / 1500.0).min(1.0), 0.0).unwrap();
+    }
+    alpha_and_damping(bencher, &env, 0.029, 0.0);
+}
+
+/// Miller's alpha and b* for one sample on the linear wall.
+#[divan::bench]
+fn alpha_and_damping_wall(bencher: divan::Bencher) {
+    let env = nanotele_core::environment::wall::WallEnvironment::new(&Scenario::default().wall);
+    alpha_and_damping(bencher, &env, 0.02, 0.01);
+}

@@ -1,0 +1,113 @@
+//! Benchmarks of the neural surrogate (paper section 4.2.1): one evaluation of psi, one with
+//! its input gradient (what the stability code of eq. 14-15 calls every sample), and the
+//! training of both networks (position only; position and velocity) on a synthetic dataset
+//! the size of the default one (30 runs x 3000 samples at 1 kHz).
+//!
+//! Run: `CARGO_BUILD_JOBS=1 nice -n 10 cargo bench --bench surrogate`.
+
+use std::sync::LazyLock;
+
+use divan::{Bencher, black_box};
+use nanotele_core::surrogate::mlp::{Layout, Mlp};
+use nanotele_core::surrogate::norm::{MinMaxScaler, Normaliser};
+use nanotele_core::surrogate::train::{Samples, TrainOptions, train};
+
+fn main() {
+    divan::main();
+}
+
+/// Synthetic recording: 30 approach-retract runs of 3000 samples (1 kHz). Each run indents a
+/// tanh-shaped wall at 5 nm to its own depth with its own number of strokes; the wall is met
+/// 0.3 nm earlier on approach than on retraction (a hysteresis-like velocity dependence).
+/// Returns (position, velocity, force) per sample, SI units.
+fn recording() -> Vec<[f64; 3]> {
+    let mut out = Vec::with_capacity(90_000);
+    for run in 0..30 {
+        let depth = 5.5e-9 + 2.5e-9 * (run as f64 / 29.0);
+        let strokes = 1 + run % 3;
+        for k in 0..3000 {
+            let t = k as f64 * 1e-3;
+            let w = std::f64::consts::PI * strokes as f64 / 3.0;
+            let x = depth * (w * t).sin().powi(2);
+            let v = depth * w * (2.0 * w * t).sin();
+            out.push([x, v, wall(x, v)]);
+        }
+    }
+    out
+}
+
+/// Force of the synthetic wall [N] at position `x` [m] and velocity `v` [m/s].
+fn wall(x: f64, v: f64) -> f64 {
+    let shift = 0.3e-9 * (v / 5e-9).tanh();
+    30e-9 * 0.5 * (1.0 + ((x - 5e-9 + shift) / 0.5e-9).tanh()) - 2e-9
+}
+
+struct Data {
+    train_1: Samples,
+    val_1: Samples,
+    train_2: Samples,
+    val_2: Samples,
+}
+
+/// 24 runs for training (72 000 samples), 6 for validation (18 000).
+static DATA: LazyLock<Data> = LazyLock::new(|| {
+    let rec = recording();
+    let split = |n_in: usize, val: bool| {
+        let rows: Vec<&[f64; 3]> = rec
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| ((i / 3000) % 5 == 4) == val)
+            .map(|(_, r)| r)
+            .collect();
+        let inputs = rows.iter().flat_map(|r| r[..n_in].to_vec()).collect();
+        let targets = rows.iter().map(|r| r[2]).collect();
+        Samples::new(n_in, inputs, targets).expect("finite synthetic data")
+    };
+    Data {
+        train_1: split(1, false),
+        val_1: split(1, true),
+        train_2: split(2, false),
+        val_2: split(2, true),
+    }
+});
+
+fn net(n_inputs: usize, hidden: usize) -> Mlp {
+    let ranges = vec![MinMaxScaler::from_range(0.0, 8e-9).expect("valid"); n_inputs];
+    Mlp::nguyen_widrow(
+        Layout::new(n_inputs, &[hidden]).expect("valid"),
+        Normaliser::new(ranges),
+        MinMaxScaler::from_range(-2e-9, 28e-9).expect("valid"),
+        1,
+    )
+    .expect("valid")
+}
+
+#[divan::bench(args = [10, 20])]
+fn eval_2_inputs(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval(black_box(&[4.9e-9, 1.0e-9])));
+}
+
+#[divan::bench(args = [10, 20])]
+fn eval_with_gradient_2_inputs(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval_with_input_gradient(black_box(&[4.9e-9, 1.0e-9])));
+}
+
+#[divan::bench(args = [10, 20])]
+fn eval_1_input(bencher: Bencher, hidden: usize) {
+    let m = net(1, hidden);
+    bencher.bench_local(|| m.eval(black_box(&[4.9e-9])));
+}
+
+/// Both networks with the default options (10 hidden neurons, 3 restarts, trainlm defaults).
+#[divan::bench(sample_count = 3, sample_size = 1)]
+fn train_both_networks(bencher: Bencher) {
+    let d = &*DATA;
+    let options = TrainOptions::default();
+    bencher.bench(|| {
+        let one = train(&d.train_1, Some(&d.val_1), None, &options, |_| {}).expect("trains");
+        let two = train(&d.train_2, Some(&d.val_2), None, &options, |_| {}).expect("trains");
+        (one.report.epochs, two.report.epochs)
+    });
+}

@@ -1,0 +1,232 @@
+//! Convergence study of the slave-side integrator (the evidence in `docs/model.md`).
+//!
+//! The slave side is driven by a sample-held command (1 kHz) that ramps at 15 nm/s (the default
+//! task's approach speed, scaled) from rest at 9 nm, through the snap-in, into about 2.5 nm of
+//! contact on E = 10 GPa and back out through the pull-off. The sampled tip force of each
+//! setting is compared with a reference: fine ETD2 everywhere at 2.5 ns (itself checked against
+//! classical RK4 at 1 ns over the snap-in window).
+//!
+//! Run: `cargo run --release --example convergence`
+
+use nanotele_core::integrate::rk4_step;
+use nanotele_core::physics::slave::{Integration, SlaveSide};
+use nanotele_core::scenario::Scenario;
+use std::time::Instant;
+
+const SAMPLES: usize = 1200;
+
+fn command(k: usize, t: f64) -> f64 {
+    let tk = k as f64 * t;
+    let up = 0.6;
+    if tk < up {
+        9e-9 + 15e-9 * tk
+    } else {
+        9e-9 + 15e-9 * (2.0 * up - tk)
+    }
+}
+
+fn slave(settings: Integration) -> SlaveSide {
+    let s = Scenario::default();
+    let mut sl = SlaveSide::from_scenario(&s);
+    sl = SlaveSide::new(
+        sl.stage,
+        sl.cantilever,
+        sl.law,
+        sl.meniscus,
+        sl.gap,
+        settings,
+    );
+    sl.settle(command(0, settings.period));
+    sl
+}
+
+fn run(settings: Integration) -> (Vec<f64>, f64, u64) {
+    let mut sl = slave(settings);
+    let start = Instant::now();
+    let mut steps = 0u64;
+    let f = (0..SAMPLES)
+        .map(|k| {
+            let r = sl.advance(command(k, settings.period)).expect("finite");
+            steps += r.substeps as u64;
+            r.tip_force
+        })
+        .collect();
+    (f, start.elapsed().as_secs_f64(), steps)
+}
+
+fn compare(name: &str, f: &[f64], reference: &[f64], peak: f64, time: f64, steps: u64) -> f64 {
+    let errs: Vec<f64> = f
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).abs() / peak)
+        .collect();
+    let (imax, max) = errs
+        .iter()
+        .enumerate()
+        .fold((0, 0.0f64), |m, (i, e)| if *e > m.1 { (i, *e) } else { m });
+    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+    let over = errs.iter().filter(|e| **e > 5e-3).count();
+    println!(
+        "{name:<50} {max:>9.2e} (k={imax:>4}) {rms:>9.2e} {over:>5} {:>9.1} {:>10}",
+        time * 1e3,
+        steps
+    );
+    rms
+}
+
+fn main() {
+    let base = Integration::from_scenario(&Scenario::default());
+    let all_fine = |dt: f64| Integration {
+        max_substep: dt,
+        coarse_substep: dt,
+        stiffness_tolerance: -1.0,
+        fine_zone: 0.0,
+        far_field: f64::INFINITY,
+        ..base
+    };
+    let (reference, tr, _) = run(all_fine(2.5e-9));
+    let peak = reference.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+    println!(
+        "reference: fine ETD2 at 2.5 ns everywhere, {SAMPLES} samples, peak |F_e| = {:.2} nN, {tr:.1} s",
+        peak * 1e9
+    );
+    println!(
+        "{:<50} {:>9} {:>8} {:>9} {:>5} {:>9} {:>10}",
+        "setting", "max/peak", "", "rms/peak", ">0.5%", "time ms", "substeps"
+    );
+    println!("-- fine ETD2 everywhere (order from rms):");
+    let mut prev: Option<f64> = None;
+    for dt in [800e-9, 200e-9, 50e-9, 25e-9] {
+        let (f, time, steps) = run(all_fine(dt));
+        let rms = compare(
+            &format!("fine {:.0} ns", dt * 1e9),
+            &f,
+            &reference,
+            peak,
+            time,
+            steps,
+        );
+        if let Some(p) = prev {
+            println!("{:>44} order {:.2}", "", (p / rms).log2());
+        }
+        prev = Some(rms);
+    }
+    println!("-- coarse steps with tabulated stiffness, fine steps at events:");
+    for (coarse, fine, tol, grid, zone) in [
+        (10e-6, 50e-9, 2.0, 0.5, 0.0),
+        (10e-6, 50e-9, 2.0, 0.5, 0.3e-9),
+        (10e-6, 25e-9, 2.0, 0.5, 0.3e-9),
+        (10e-6, 25e-9, 2.0, 0.5, 0.5e-9),
+        (10e-6, 10e-9, 2.0, 0.5, 0.3e-9),
+        (20e-6, 25e-9, 2.0, 0.5, 0.3e-9),
+        (5e-6, 25e-9, 1.0, 0.5, 0.3e-9),
+        (10e-6, 25e-9, 0.5, 0.5, 0.3e-9),
+        (10e-6, 25e-9, 8.0, 0.5, 0.3e-9),
+        (10e-6, 25e-9, 2.0, 2.0, 0.3e-9),
+    ] {
+        let set = Integration {
+            coarse_substep: coarse,
+            max_substep: fine,
+            stiffness_tolerance: tol,
+            stiffness_grid: grid,
+            fine_zone: zone,
+            far_field: f64::INFINITY,
+            ..base
+        };
+        let (f, time, steps) = run(set);
+        compare(
+            &format!(
+                "coarse {:.0} us, fine {:.0} ns, tol {tol}, grid {grid}, zone {:.1} nm",
+                coarse * 1e6,
+                fine * 1e9,
+                zone * 1e9
+            ),
+            &f,
+            &reference,
+            peak,
+            time,
+            steps,
+        );
+    }
+    println!("-- far field (whole sample in one step beyond h - a0 > d), default steps:");
+    for far in [1e-9, 2e-9, 4e-9] {
+        let (f, time, steps) = run(Integration {
+            far_field: far,
+            ..base
+        });
+        compare(
+            &format!("far field {:.0} nm", far * 1e9),
+            &f,
+            &reference,
+            peak,
+            time,
+            steps,
+        );
+    }
+    // ten times finer than the default, as the criterion asks
+    let (fd, _, _) = run(base);
+    let finer = Integration {
+        coarse_substep: base.coarse_substep / 10.0,
+        max_substep: base.max_substep / 10.0,
+        stiffness_tolerance: base.stiffness_tolerance / 10.0,
+        stiffness_grid: base.stiffness_grid / 10.0,
+        ..base
+    };
+    let (f10, t10, s10) = run(finer);
+    compare(
+        "default vs 10x finer (not vs reference)",
+        &fd,
+        &f10,
+        peak,
+        t10,
+        s10,
+    );
+
+    // the whole default run (loop, operator, encoder) against the same run 10x finer
+    let s0 = Scenario::default();
+    let mut s10 = s0.clone();
+    s10.sampling.coarse_substep_s /= 10.0;
+    s10.sampling.max_substep_s /= 10.0;
+    s10.sampling.stiffness_tolerance_n_per_m /= 10.0;
+    s10.sampling.stiffness_grid_n_per_m /= 10.0;
+    let t0 = Instant::now();
+    let a = nanotele_core::sim::run_indentation(&s0);
+    let ta = t0.elapsed().as_secs_f64();
+    let b = nanotele_core::sim::run_indentation(&s10);
+    let fa: Vec<f64> = a.rows.iter().map(|r| r.tip_force_n).collect();
+    let fb: Vec<f64> = b.rows.iter().map(|r| r.tip_force_n).collect();
+    let pk = fb.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+    compare(
+        "default 3 s run vs the same run 10x finer",
+        &fa,
+        &fb,
+        pk,
+        ta,
+        0,
+    );
+
+    // RK4 at 1 ns against the reference over the snap-in window
+    let mut a = slave(all_fine(2.5e-9));
+    let mut b = slave(all_fine(2.5e-9));
+    let t = base.period;
+    let mut worst = 0.0f64;
+    for k in 0..130 {
+        let u = command(k, t);
+        let r = a.advance(u).expect("finite");
+        if k < 80 {
+            b.state = a.state;
+            continue;
+        }
+        let rhs = |_t: f64, z: &nalgebra::Vector4<f64>| b.rhs(z, u);
+        let mut z = b.state;
+        let n = 1_000_000 / 1000;
+        for i in 0..n {
+            z = rk4_step(&rhs, i as f64, &z, t / n as f64);
+        }
+        b.state = z;
+        worst = worst.max((b.tip_force() - r.tip_force).abs() / peak);
+    }
+    println!(
+        "RK4 at 1 ns vs the reference, samples 80-130 (snap-in near k = 95): max err/peak {worst:.2e}"
+    );
+}

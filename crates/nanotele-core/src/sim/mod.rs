@@ -1,0 +1,399 @@
+//! The sampled-data loop at rate 1/T, read top to bottom like Fig. 7.
+//!
+//! At every sample k the device side ([`Plant`]: device, hand, encoder, task) is measured; the
+//! controller side ([`HapticLoop`]: velocity estimate, Miller's alpha of the environment around
+//! its current state, the local controller's damping b*, the optional virtual coupling, the
+//! environment's step) computes the force; the force is held over the period (zero-order hold)
+//! and the plant is propagated exactly to the next sample. [`run_loop`] is that sequence, with
+//! the port energies booked by passivity observers and the summary folded beside it by a
+//! [`SummaryAccumulator`]. The real-time engine runs the same [`HapticLoop`] against a real
+//! device, and its emulated driver the same [`Plant`].
+//!
+//! ```
+//! use nanotele_core::scenario::Scenario;
+//! use nanotele_core::sim;
+//!
+//! let s = Scenario::default(); // the paper's 10 GPa sample, 1 kHz, DMT contact
+//! let run = sim::run(&s).expect("the AFM environment needs no files");
+//! assert!(run.summary.complete && run.summary.stable);
+//! let pen_nm = run.summary.max_penetration_m * 1e9;
+//! assert!((2.0..3.5).contains(&pen_nm), "penetration {pen_nm} nm");
+//! ```
+
+pub mod plant;
+pub mod summary;
+pub mod task;
+
+pub use plant::{DeviceOutOfBounds, Intent, Measurement, Plant};
+pub use summary::{Failure, Row, Run, RunEnd, Stability, Summary, SummaryAccumulator};
+
+use crate::control::{
+    coupling::VirtualCoupling, damping::LocalController, velocity::VelocityEstimator,
+};
+use crate::environment::{AnyEnvironment, Environment, EnvironmentError, SetupError};
+use crate::passivity::energy::PassivityObserver;
+use crate::passivity::miller::{FiniteDifference, alpha};
+use crate::physics::Block;
+use crate::scenario::Scenario;
+
+/// What the loop computed at one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopOutput {
+    /// Velocity estimate [m/s].
+    pub velocity: f64,
+    /// Miller's alpha of the environment at this sample [N s/m]; NaN when undefined
+    /// (`alpha_defined` false: the probe returned a non-finite force).
+    pub alpha: f64,
+    /// Local stiffness sigma [N/m] (NaN when alpha is undefined).
+    pub sigma: f64,
+    /// Negative damping beta [N s/m] (NaN when alpha is undefined).
+    pub beta: f64,
+    /// Whether Miller's alpha was defined at this sample. When it was not, the adaptive
+    /// controller injects its cap (the worst case).
+    pub alpha_defined: bool,
+    /// Injected damping b* [N s/m].
+    pub injected_damping: f64,
+    /// Injected force -b* v [N].
+    pub injected_force: f64,
+    /// Force from the environment side (through the coupling if enabled) [N].
+    pub environment_force: f64,
+    /// Total force to command to the device [N].
+    pub force: f64,
+    /// Input given to the environment (proxy position with a coupling) [m].
+    pub environment_input: f64,
+}
+
+impl LoopOutput {
+    /// No output at this sample (the environment failed, or a real-time period had none):
+    /// every quantity NaN, alpha undefined.
+    pub const NAN: Self = Self {
+        velocity: f64::NAN,
+        alpha: f64::NAN,
+        sigma: f64::NAN,
+        beta: f64::NAN,
+        alpha_defined: false,
+        injected_damping: f64::NAN,
+        injected_force: f64::NAN,
+        environment_force: f64::NAN,
+        force: f64::NAN,
+        environment_input: f64::NAN,
+    };
+}
+
+/// A model of the environment, psi as the force on the device F(x, v) [N], that supplies
+/// Miller's alpha instead of the environment's own probe (the hybrid architecture: the physics
+/// is rendered, a learned psi says how active it is).
+pub type AlphaModel = Box<dyn Fn(f64, f64) -> f64 + Send>;
+
+/// Where Miller's alpha comes from: finite differences of the environment's own probe, or of
+/// a model of it.
+pub enum AlphaSource {
+    /// The rendered environment's probe (`Environment::probe`).
+    Probe(FiniteDifference),
+    /// A model psi(x, v) (force on the device [N]), e.g. the trained network.
+    Model(AlphaModel, FiniteDifference),
+}
+
+/// One sample of the controller side of the haptic loop.
+pub struct HapticLoop<E: Environment> {
+    /// The environment.
+    pub env: E,
+    period: f64,
+    velocity: VelocityEstimator,
+    controller: LocalController,
+    coupling: Option<VirtualCoupling>,
+    alpha_source: AlphaSource,
+}
+
+impl<E: Environment> HapticLoop<E> {
+    /// The loop of a scenario around environment `env`: the velocity estimator, controller,
+    /// coupling and finite differences its sections describe.
+    pub fn new(s: &Scenario, env: E) -> Self {
+        let t = s.period_s();
+        let delta = delta_available(s);
+        Self::from_parts(
+            t,
+            env,
+            VelocityEstimator::from_params(&s.velocity, t),
+            LocalController {
+                mode: s.damping.mode,
+                fixed: s.damping.fixed_n_s_per_m,
+                delta_available: delta,
+                margin_fraction: s.damping.margin_fraction,
+                cap: s.damping.max_n_s_per_m,
+            },
+            s.coupling
+                .enabled
+                .then(|| VirtualCoupling::new(delta, t, s.coupling.max_iterations)),
+            AlphaSource::Probe(FiniteDifference {
+                dx_abs_m: s.damping.fd_position_m,
+                dv_abs_m_per_s: s.damping.fd_velocity_m_per_s,
+                ..FiniteDifference::default()
+            }),
+        )
+    }
+
+    /// A loop assembled from its blocks: sample period `period` [s], the environment, a
+    /// velocity estimator, the local controller, an optional virtual coupling and the source
+    /// of Miller's alpha.
+    ///
+    /// ```
+    /// use nanotele_core::control::{damping::{DampingMode, LocalController},
+    ///     velocity::{VelocityEstimator, VelocityMethod}};
+    /// use nanotele_core::environment::wall::WallEnvironment;
+    /// use nanotele_core::passivity::miller::FiniteDifference;
+    /// use nanotele_core::scenario::WallParams;
+    /// use nanotele_core::sim::{AlphaSource, HapticLoop};
+    ///
+    /// let t = 1e-3;
+    /// let wall = WallEnvironment::new(&WallParams { stiffness_n_per_m: 150.0,
+    ///     ..WallParams::default() });
+    /// let controller = LocalController { mode: DampingMode::Adaptive, fixed: 0.0,
+    ///     delta_available: 0.01, margin_fraction: 0.1, cap: 5.0 };
+    /// let mut lp = HapticLoop::from_parts(t, wall,
+    ///     VelocityEstimator::new(VelocityMethod::BackwardDifference, t), controller, None,
+    ///     AlphaSource::Probe(FiniteDifference::default()));
+    /// let inside = WallParams::default().position_m + 1e-3;
+    /// let out = lp.sample(inside).unwrap();
+    /// // the sampled wall's lack of passivity is K T / 2 (Miller), here 0.075 N s/m
+    /// assert!((out.alpha - 0.075).abs() < 1e-6);
+    /// ```
+    pub fn from_parts(
+        period: f64,
+        env: E,
+        velocity: VelocityEstimator,
+        controller: LocalController,
+        coupling: Option<VirtualCoupling>,
+        alpha_source: AlphaSource,
+    ) -> Self {
+        Self {
+            env,
+            period,
+            velocity,
+            controller,
+            coupling,
+            alpha_source,
+        }
+    }
+
+    /// Take Miller's alpha from `model` (force on the device F(x, v) [N]) instead of the
+    /// environment's probe, with the same finite differences.
+    pub fn with_alpha_model(mut self, model: AlphaModel) -> Self {
+        let fd = match &self.alpha_source {
+            AlphaSource::Probe(fd) | AlphaSource::Model(_, fd) => *fd,
+        };
+        self.alpha_source = AlphaSource::Model(model, fd);
+        self
+    }
+
+    /// The local controller.
+    pub fn controller(&self) -> &LocalController {
+        &self.controller
+    }
+
+    /// Sample period T [s].
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// One sample: `x` is the measured device position [m]. Returns the force to hold.
+    pub fn sample(&mut self, x: f64) -> Result<LoopOutput, EnvironmentError> {
+        let v = self.velocity.update(x);
+        self.sample_given_velocity(x, v)
+    }
+
+    /// One sample with the velocity measured by the device `v` [m/s] in place of the
+    /// estimate (the real-time engine, when the driver sends one); the estimator still sees
+    /// `x`, so later [`sample`](Self::sample) calls difference against it.
+    pub fn sample_with_velocity(&mut self, x: f64, v: f64) -> Result<LoopOutput, EnvironmentError> {
+        self.velocity.update(x);
+        self.sample_given_velocity(x, v)
+    }
+
+    fn sample_given_velocity(&mut self, x: f64, v: f64) -> Result<LoopOutput, EnvironmentError> {
+        let input = match &self.coupling {
+            Some(c) => c.proxy(x, |xp| self.env.probe(xp, v)),
+            None => x,
+        };
+        let miller = match &self.alpha_source {
+            AlphaSource::Model(m, fd) => alpha(m, input, v, self.period, fd),
+            AlphaSource::Probe(fd) => {
+                alpha(|xx, vv| self.env.probe(xx, vv), input, v, self.period, fd)
+            }
+        };
+        // An undefined alpha is reported as such (alpha_defined false, NaN in the record) and
+        // the controller treats it as the worst case.
+        let (a, sigma, beta, defined) = match miller {
+            Ok(a) => (a.alpha_n_s_per_m, a.sigma_n_per_m, a.beta_n_s_per_m, true),
+            Err(_) => (f64::NAN, f64::NAN, f64::NAN, false),
+        };
+        let b = self.controller.damping(a);
+        let f_env = self.env.step(input, v)?;
+        let environment_force = match &self.coupling {
+            Some(c) => c.force(x, input),
+            None => f_env,
+        };
+        let injected_force = -b * v;
+        Ok(LoopOutput {
+            velocity: v,
+            alpha: a,
+            sigma,
+            beta,
+            alpha_defined: defined,
+            injected_damping: b,
+            injected_force,
+            environment_force,
+            force: environment_force + injected_force,
+            environment_input: input,
+        })
+    }
+}
+
+/// The dissipation available without injection, delta_available [N s/m], computed (not typed
+/// in) from the blocks' transfer functions: the OSP index of the device admittance
+/// 1/(m_m s + b_m), or, when a lower bound of the operator's damping is counted, of the device
+/// in feedback with the arm impedance (m_h s^2 + b_lb s + k_h)/s (appendix II, lemma 6). Falls
+/// back to the sum of the dampings if the frequency-domain test fails.
+pub fn delta_available(s: &Scenario) -> f64 {
+    use crate::passivity::{lemmas::operator_device_dissipation, tf::Tf};
+    let (m, b) = (s.device.mass_kg, s.device.damping_n_s_per_m);
+    let lb = s.damping.operator_lower_bound_n_s_per_m;
+    let fallback = b + lb;
+    let device = match Tf::mass_damper(m, b) {
+        Ok(d) => d,
+        Err(_) => return fallback,
+    };
+    if lb > 0.0 {
+        Tf::mass_spring_damper_impedance(s.operator.mass_kg, lb, s.operator.stiffness_n_per_m)
+            .and_then(|z| operator_device_dissipation(&device, &z))
+            .map_or(fallback, |d| d.delta)
+    } else {
+        device.osp_index().map_or(fallback, |i| i.value)
+    }
+}
+
+/// Run the scenario's task on the environment its `[environment]` section selects (the AFM
+/// chain or the wall; a tabulated curve needs its table, read by
+/// `nanotele_lab::environments::load`, and then [`run_with`]).
+pub fn run(s: &Scenario) -> Result<Run, SetupError> {
+    Ok(run_with(s, AnyEnvironment::from_scenario(s, None)?))
+}
+
+/// Run the scenario's indentation task on the augmented AFM environment.
+pub fn run_indentation(s: &Scenario) -> Run {
+    run_with(s, crate::environment::afm::AfmEnvironment::new(s))
+}
+
+/// Run the scenario's task on any environment.
+pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
+    run_loop(s, HapticLoop::new(s, env))
+}
+
+/// Run the scenario's task through a prepared loop (e.g. one with an alpha model): Fig. 7,
+/// one sample at a time.
+pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
+    let t = s.period_s();
+    let n = (s.task.duration_s / t).round() as usize;
+    let mut plant = Plant::new(s);
+    // Port energies by passivity observers, with the force held over each sample (exact
+    // work): the environment's port (force psi = -F applied to it), the injected damper's
+    // (force b* v applied to it), and the operator's (observer T F_h v).
+    let observer = || PassivityObserver::new(t).expect("the scenario's period is validated");
+    let (mut env_port, mut damper_port, mut operator_port) = (observer(), observer(), observer());
+    let mut acc = SummaryAccumulator::new(lp.env.penetration(), n);
+    let mut rows = Vec::with_capacity(n);
+    let mut failure = None;
+    for _ in 0..n {
+        // 1. the device side: intent from the penetration shown, encoder reading
+        let m = plant.measure(lp.env.penetration());
+        // 2-4. the controller side: velocity, alpha, b*, coupling, the environment's step
+        let out = match lp.sample(m.encoder_position_m) {
+            Ok(o) => o,
+            Err(e) => {
+                failure = Some(Failure {
+                    time_s: m.time_s,
+                    block: e.block,
+                    detail: e.detail,
+                });
+                break;
+            }
+        };
+        let rec = lp.env.record();
+        let (x_m, v_m) = plant.state();
+        let f_hand = plant.hand_force(out.force);
+        let row = Row {
+            time_s: m.time_s,
+            master_position_m: x_m,
+            master_velocity_m_per_s: v_m,
+            encoder_position_m: m.encoder_position_m,
+            velocity_estimate_m_per_s: out.velocity,
+            intent_m: m.intent.start_m,
+            command_m: rec.command_m,
+            slave_position_m: rec.slave_position_m,
+            deflection_m: rec.deflection_m,
+            tip_surface_distance_m: rec.tip_surface_distance_m,
+            tip_force_n: rec.tip_force_n,
+            rendered_force_n: out.environment_force,
+            reference_force_n: rec.reference_force_n,
+            injected_force_n: out.injected_force,
+            device_force_n: out.force,
+            operator_force_n: f_hand,
+            alpha_n_s_per_m: out.alpha,
+            injected_damping_n_s_per_m: out.injected_damping,
+            environment_port_energy_j: 0.0 - env_port.energy(), // not -e: no "-0" in outputs
+            operator_port_energy_j: operator_port.energy(),
+            phase: plant.phase(),
+        };
+        acc.push(&row, &rec, lp.env.penetration(), out.alpha_defined);
+        rows.push(row);
+        // 5. zero-order hold of the force over the period, exact propagation of the plant
+        let _ = operator_port.update(f_hand, v_m);
+        let dx = plant.advance(out.force);
+        let _ = env_port.update_held(-out.environment_force, dx);
+        let _ = damper_port.update_held(-out.injected_force, dx);
+        if let Err(e) = plant.check_bounds() {
+            failure = Some(Failure {
+                time_s: m.time_s + t,
+                block: Block::Device,
+                detail: e.to_string(),
+            });
+            break;
+        }
+    }
+    let summary = acc.finish(
+        s,
+        RunEnd {
+            failure,
+            device_energy_in_j: 0.0 - env_port.energy(),
+            energy_generated_j: env_port.generated(),
+            dissipated_by_injection_j: damper_port.energy(),
+            delta_available_n_s_per_m: lp.controller().delta_available,
+            phases: plant.transitions().to_vec(),
+        },
+    );
+    Run { rows, summary }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delta_available_is_computed_from_the_blocks() {
+        // device alone: OSP index of 1/(m s + b) is b
+        let s = Scenario::default();
+        assert!(
+            (delta_available(&s) - 0.01).abs() < 1e-6 * 0.01,
+            "{}",
+            delta_available(&s)
+        );
+        // with 2 N s/m of the grip counted: b + b_lb (lemma 6, exact for this pair)
+        let s =
+            Scenario::load(None, &["damping.operator_lower_bound_n_s_per_m=2.0".into()]).unwrap();
+        assert!(
+            (delta_available(&s) - 2.01).abs() < 1e-3 * 2.01,
+            "{}",
+            delta_available(&s)
+        );
+    }
+}

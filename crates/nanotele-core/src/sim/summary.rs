@@ -1,0 +1,351 @@
+//! What a run records: one [`Row`] per sample, and the [`Summary`] folded from them by a
+//! [`SummaryAccumulator`] that the loop feeds beside its steps (criterion of the stability
+//! verdict in `docs/model.md`).
+
+use super::task::Phase;
+use crate::environment::EnvironmentRecord;
+use crate::physics::Block;
+use crate::scenario::Scenario;
+use serde::Serialize;
+
+/// One row of the time series: one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Row {
+    /// Sample time t_k [s].
+    pub time_s: f64,
+    /// Master (device) position x_m [m].
+    pub master_position_m: f64,
+    /// Master velocity [m/s].
+    pub master_velocity_m_per_s: f64,
+    /// Encoder reading of x_m [m].
+    pub encoder_position_m: f64,
+    /// Velocity estimate from the encoder [m/s].
+    pub velocity_estimate_m_per_s: f64,
+    /// Operator's intended hand position x_d [m].
+    pub intent_m: f64,
+    /// Scaled master command alpha_p x_m (encoder) [m] (AFM), or the environment input.
+    pub command_m: f64,
+    /// Slave position x_s [m] (at the end of the virtual slave's period).
+    pub slave_position_m: f64,
+    /// Cantilever deflection xi [m].
+    pub deflection_m: f64,
+    /// Tip-surface distance h - a0 [m], negative = penetration.
+    pub tip_surface_distance_m: f64,
+    /// Tip force F_e [N], positive repulsive.
+    pub tip_force_n: f64,
+    /// Force of the environment side on the device along +x [N].
+    pub rendered_force_n: f64,
+    /// Force the physics AFM chain renders for the same input [N] (equal to the rendered
+    /// force on the AFM environment; the reference when a surrogate is rendered; NaN without
+    /// a physics chain).
+    pub reference_force_n: f64,
+    /// Injected damping force -b* v [N].
+    pub injected_force_n: f64,
+    /// Total force commanded to the device [N] (held over the sample).
+    pub device_force_n: f64,
+    /// Force of the operator's hand on the device F_h [N].
+    pub operator_force_n: f64,
+    /// Miller's alpha at this sample [N s/m] (NaN where it is undefined: see
+    /// [`Summary::alpha_undefined_samples`]).
+    pub alpha_n_s_per_m: f64,
+    /// Injected damping b* [N s/m].
+    pub injected_damping_n_s_per_m: f64,
+    /// Cumulative energy the environment side delivered into the device port [J].
+    pub environment_port_energy_j: f64,
+    /// Cumulative energy the operator delivered into the device port [J] (observer
+    /// T sum F_h v).
+    pub operator_port_energy_j: f64,
+    /// Task phase.
+    pub phase: Phase,
+}
+
+/// Where and why a run stopped early.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Failure {
+    /// Time of the sample at which the state left its bounds [s].
+    pub time_s: f64,
+    /// Block that diverged.
+    pub block: Block,
+    /// What was out of bounds.
+    pub detail: String,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "run diverged at t = {:.6} s in the {}: {}",
+            self.time_s, self.block, self.detail
+        )
+    }
+}
+
+/// The stability verdict and its evidence (criterion in `docs/model.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stability {
+    /// Stable: no divergence, bounded energy, no sustained oscillation after contact.
+    pub stable: bool,
+    /// The run did not diverge.
+    pub no_divergence: bool,
+    /// energy_generated_j stayed within the bound.
+    pub energy_bounded: bool,
+    /// Largest RMS of the device velocity about its 20 ms moving average over the 100 ms
+    /// windows of the first half of the time after the first contact [m/s].
+    pub early_oscillation_rms_m_per_s: f64,
+    /// The same RMS in the last window [m/s].
+    pub last_oscillation_rms_m_per_s: f64,
+    /// That RMS stayed under the threshold.
+    pub no_sustained_oscillation: bool,
+}
+
+/// Scalar results of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Whether the run reached its duration.
+    pub complete: bool,
+    /// Why it stopped early, if it did.
+    pub failure: Option<Failure>,
+    /// Number of samples computed.
+    pub samples: usize,
+    /// Stable by the documented criterion.
+    pub stable: bool,
+    /// The criterion's parts.
+    pub stability: Stability,
+    /// Largest penetration depth at the samples [m] (0 if never in contact).
+    pub max_penetration_m: f64,
+    /// Smallest sampled tip force [N] (most attractive).
+    pub min_tip_force_n: f64,
+    /// Largest sampled tip force [N] (most repulsive).
+    pub max_tip_force_n: f64,
+    /// Extremes of the tip force between samples (over the integration sub-steps) [N].
+    pub tip_force_range_continuous_n: (f64, f64),
+    /// Largest magnitude of the force of the environment side on the device [N].
+    pub max_device_force_n: f64,
+    /// Net energy delivered by the environment side into the device port over the run,
+    /// sum of f_k (x_{k+1} - x_k) [J] (positive: the environment gave energy to the device).
+    pub device_energy_in_j: f64,
+    /// Largest net energy the environment side has put out at any time [J].
+    pub energy_generated_j: f64,
+    /// Largest Miller alpha over the run [N s/m] (over the samples where it is defined).
+    pub alpha_max: f64,
+    /// Samples at which Miller's alpha was undefined (the environment's probe returned a
+    /// non-finite force); the controller then injected its cap.
+    pub alpha_undefined_samples: usize,
+    /// Dissipation counted as available without injection, from the blocks' transfer
+    /// functions [N s/m].
+    pub delta_available_n_s_per_m: f64,
+    /// Largest injected damping [N s/m].
+    pub injected_damping_max: f64,
+    /// Mean injected damping over all samples [N s/m].
+    pub injected_damping_mean: f64,
+    /// Energy dissipated by the injected damping, -sum f_inj (x_{k+1} - x_k) [J].
+    pub dissipated_by_injection_j: f64,
+    /// Time of the first snap-in (first sample in contact) [s].
+    pub first_contact_s: Option<f64>,
+    /// Time of the last pull-off (last sample that left contact) [s].
+    pub last_pull_off_s: Option<f64>,
+    /// Task phases entered, with their start times [s].
+    pub phases: Vec<(Phase, f64)>,
+}
+
+/// A whole run: the rows and the summary.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// One row per sample.
+    pub rows: Vec<Row>,
+    /// Scalar results.
+    pub summary: Summary,
+}
+
+/// Folds the rows of a run into its [`Summary`] as they come: extremes, contact events and
+/// the device velocity that the oscillation test reads.
+#[derive(Debug, Clone)]
+pub struct SummaryAccumulator {
+    in_contact: bool,
+    first_contact: Option<f64>,
+    last_pull_off: Option<f64>,
+    range: (f64, f64),
+    velocity: Vec<f64>,
+    samples: usize,
+    max_penetration: f64,
+    min_tip_force: f64,
+    max_tip_force: f64,
+    max_device_force: f64,
+    alpha_max: f64,
+    alpha_undefined: usize,
+    injected_max: f64,
+    injected_sum: f64,
+}
+
+/// Largest of `acc` and `v`, NaN samples skipped.
+fn fold(acc: f64, v: f64, pick: fn(f64, f64) -> f64) -> f64 {
+    if v.is_nan() { acc } else { pick(acc, v) }
+}
+
+impl SummaryAccumulator {
+    /// Start a run whose environment is at penetration `penetration_m` [m] before the first
+    /// sample (in contact when >= 0); `capacity` rows are expected.
+    pub fn new(penetration_m: f64, capacity: usize) -> Self {
+        Self {
+            in_contact: penetration_m >= 0.0,
+            first_contact: None,
+            last_pull_off: None,
+            range: (f64::INFINITY, f64::NEG_INFINITY),
+            velocity: Vec::with_capacity(capacity),
+            samples: 0,
+            max_penetration: 0.0,
+            min_tip_force: f64::INFINITY,
+            max_tip_force: f64::NEG_INFINITY,
+            max_device_force: 0.0,
+            alpha_max: f64::NEG_INFINITY,
+            alpha_undefined: 0,
+            injected_max: 0.0,
+            injected_sum: 0.0,
+        }
+    }
+
+    /// Add one sample: its row, the environment's record and penetration after the step, and
+    /// whether alpha was defined.
+    pub fn push(&mut self, row: &Row, rec: &EnvironmentRecord, penetration_m: f64, alpha_ok: bool) {
+        let time = row.time_s;
+        self.range = (
+            self.range.0.min(rec.tip_force_range_n.0),
+            self.range.1.max(rec.tip_force_range_n.1),
+        );
+        let contact = penetration_m >= 0.0;
+        if contact && !self.in_contact && self.first_contact.is_none() {
+            self.first_contact = Some(time);
+        }
+        if !contact && (self.in_contact || rec.contact_changes > 0) && self.first_contact.is_some()
+        {
+            self.last_pull_off = Some(time);
+        }
+        self.in_contact = contact;
+        self.velocity.push(row.master_velocity_m_per_s);
+        self.samples += 1;
+        self.max_penetration = fold(self.max_penetration, -row.tip_surface_distance_m, f64::max);
+        self.min_tip_force = fold(self.min_tip_force, row.tip_force_n, f64::min);
+        self.max_tip_force = fold(self.max_tip_force, row.tip_force_n, f64::max);
+        self.max_device_force = fold(self.max_device_force, row.rendered_force_n.abs(), f64::max);
+        self.alpha_max = fold(self.alpha_max, row.alpha_n_s_per_m, f64::max);
+        self.alpha_undefined += usize::from(!alpha_ok);
+        self.injected_max = fold(self.injected_max, row.injected_damping_n_s_per_m, f64::max);
+        self.injected_sum += row.injected_damping_n_s_per_m;
+    }
+
+    /// The summary of the run so far.
+    pub fn finish(&self, s: &Scenario, end: RunEnd) -> Summary {
+        let stability = stability(
+            s,
+            &self.velocity,
+            end.failure.is_none(),
+            end.energy_generated_j,
+            self.first_contact,
+        );
+        Summary {
+            complete: end.failure.is_none(),
+            failure: end.failure,
+            samples: self.samples,
+            stable: stability.stable,
+            stability,
+            max_penetration_m: self.max_penetration,
+            min_tip_force_n: self.min_tip_force,
+            max_tip_force_n: self.max_tip_force,
+            tip_force_range_continuous_n: self.range,
+            max_device_force_n: self.max_device_force,
+            device_energy_in_j: end.device_energy_in_j,
+            energy_generated_j: end.energy_generated_j,
+            alpha_max: self.alpha_max,
+            alpha_undefined_samples: self.alpha_undefined,
+            delta_available_n_s_per_m: end.delta_available_n_s_per_m,
+            injected_damping_max: self.injected_max,
+            injected_damping_mean: self.injected_sum / self.samples.max(1) as f64,
+            dissipated_by_injection_j: end.dissipated_by_injection_j,
+            first_contact_s: self.first_contact,
+            last_pull_off_s: self.last_pull_off,
+            phases: end.phases,
+        }
+    }
+}
+
+/// What the loop knows at the end of a run that the rows do not say.
+#[derive(Debug, Clone)]
+pub struct RunEnd {
+    /// Why the run stopped early, if it did.
+    pub failure: Option<Failure>,
+    /// Net energy the environment side delivered into the device port [J].
+    pub device_energy_in_j: f64,
+    /// Largest net energy the environment side put out at any time [J].
+    pub energy_generated_j: f64,
+    /// Energy the injected damping dissipated [J].
+    pub dissipated_by_injection_j: f64,
+    /// delta_available of the controller [N s/m].
+    pub delta_available_n_s_per_m: f64,
+    /// Task phases with their start times [s].
+    pub phases: Vec<(Phase, f64)>,
+}
+
+/// The documented stability criterion: no divergence; the energy the environment put out
+/// stays under `stability.energy_bound_j`; and no sustained oscillation after contact. For the
+/// last, the time after the first contact (the whole run without contact) is cut into 100 ms
+/// windows and in each the RMS of the device velocity about its 20 ms moving average is taken;
+/// the oscillation is sustained when the last window's RMS exceeds
+/// `stability.oscillation_threshold_m_per_s` and has not decayed to half the largest RMS of
+/// the first half of the windows.
+fn stability(
+    s: &Scenario,
+    v: &[f64],
+    complete: bool,
+    generated: f64,
+    first_contact: Option<f64>,
+) -> Stability {
+    let t = s.period_s();
+    let half = ((0.010 / t).round() as usize).max(1);
+    let start = first_contact.map_or(0, |tc| ((tc / t) as usize).min(v.len()));
+    let win = ((0.1 / t).round() as usize).max(1);
+    let mut rms = Vec::new();
+    let mut i = start;
+    while i + win <= v.len() {
+        let mut sum = 0.0;
+        for j in i..i + win {
+            let (a, b) = (j.saturating_sub(half), (j + half + 1).min(v.len()));
+            let mean = v[a..b].iter().sum::<f64>() / (b - a) as f64;
+            sum += (v[j] - mean).powi(2);
+        }
+        rms.push((sum / win as f64).sqrt());
+        i += win;
+    }
+    let last = rms.last().copied().unwrap_or(0.0);
+    let early = rms[..rms.len().div_ceil(2)]
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
+    let sustained = last > s.stability.oscillation_threshold_m_per_s && last > 0.5 * early;
+    let energy_bounded = generated <= s.stability.energy_bound_j;
+    Stability {
+        stable: complete && energy_bounded && !sustained,
+        no_divergence: complete,
+        energy_bounded,
+        early_oscillation_rms_m_per_s: early,
+        last_oscillation_rms_m_per_s: last,
+        no_sustained_oscillation: !sustained,
+    }
+}
+
+impl std::fmt::Display for Summary {
+    /// The one-line summary `nanotele run` prints.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} samples, {}, max penetration {:.3} nm, max device force {:.3} N, energy generated {:.3e} J, alpha max {:.4} N s/m, b* max {:.4} N s/m, injection dissipated {:.3e} J",
+            self.samples,
+            if self.stable { "stable" } else { "UNSTABLE" },
+            self.max_penetration_m * 1e9,
+            self.max_device_force_n,
+            self.energy_generated_j,
+            self.alpha_max,
+            self.injected_damping_max,
+            self.dissipated_by_injection_j,
+        )
+    }
+}

@@ -1,0 +1,271 @@
+//! Figures: line charts with labelled axes (units in the labels), shaded phase spans and a
+//! caption, drawn with `plotters` to PNG and SVG. Text uses the embedded DejaVu Sans font, so
+//! no system font is needed. Files are written atomically (temporary name, then rename).
+
+use crate::output::OutputError;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// One line of a figure.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points (x, y) in the axes' units.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A shaded interval of the x axis (a task or force phase).
+#[derive(Debug, Clone)]
+pub struct Span {
+    /// Label shown at the top of the span.
+    pub label: String,
+    /// Start and end on the x axis.
+    pub from: f64,
+    /// End on the x axis.
+    pub to: f64,
+    /// Colour index into the span palette.
+    pub colour: usize,
+}
+
+/// A line chart.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File stem (`name.png`, `name.svg`).
+    pub name: String,
+    /// Title.
+    pub title: String,
+    /// X axis label with unit.
+    pub x_label: String,
+    /// Y axis label with unit.
+    pub y_label: String,
+    /// Lines.
+    pub series: Vec<Series>,
+    /// Shaded spans.
+    pub spans: Vec<Span>,
+    /// Caption (shown in the report; states the sign convention).
+    pub caption: String,
+}
+
+const LINE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(23, 190, 207),
+];
+const SPAN: [RGBColor; 4] = [
+    RGBColor(255, 221, 170),
+    RGBColor(200, 220, 255),
+    RGBColor(210, 245, 200),
+    RGBColor(240, 200, 230),
+];
+
+fn register_font() {
+    static DONE: OnceLock<()> = OnceLock::new();
+    DONE.get_or_init(|| {
+        // the font bytes are valid TrueType; a failure would only lose the text
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// A tick label: plain decimals for ordinary magnitudes, exponent form otherwise, and an
+/// exact "0" for values that are zero up to rounding.
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 {
+        "0".into()
+    } else if (1e-2..1e4).contains(&a) {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+/// Size of the figures [px].
+pub const SIZE: (u32, u32) = (960, 540);
+
+fn draw<DB: DrawingBackend>(
+    fig: &Figure,
+    root: DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let pts = fig
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if !(x0.is_finite() && y0.is_finite()) {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    let pad = 0.05 * (y1 - y0).abs().max(1e-300);
+    let (y0, y1) = if y1 > y0 {
+        (y0 - pad, y1 + pad)
+    } else {
+        (y0 - 1.0, y0 + 1.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&fig.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(&fig.x_label)
+        .y_desc(&fig.y_label)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .y_label_formatter(&|v| tick(*v))
+        .x_label_formatter(&|v| tick(*v))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (k, s) in fig.spans.iter().enumerate() {
+        let c = SPAN[s.colour % SPAN.len()];
+        // stagger the labels so that neighbouring narrow spans stay readable
+        let y_text = y1 - (k % 3) as f64 * 0.05 * (y1 - y0);
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(s.from.max(x0), y0), (s.to.min(x1), y1)],
+                c.mix(0.45).filled(),
+            )))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                s.label.clone(),
+                (s.from.max(x0), y_text),
+                ("sans-serif", 13),
+            )))
+            .map_err(|e| e.to_string())?;
+    }
+    for (i, s) in fig.series.iter().enumerate() {
+        let c = LINE[i % LINE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                s.points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite()),
+                c.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?
+            .label(s.label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    if fig.series.len() > 1 {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Render `fig` as `dir/NAME.png` and `dir/NAME.svg`; returns both paths.
+pub fn render(fig: &Figure, dir: &Path) -> Result<(PathBuf, PathBuf), OutputError> {
+    register_font();
+    let png = dir.join(format!("{}.png", fig.name));
+    let svg = dir.join(format!("{}.svg", fig.name));
+    let enc = |path: &Path, detail: String| OutputError::Encode {
+        path: path.display().to_string(),
+        detail,
+    };
+    let tmp = dir.join(format!(".{}.partial.png", fig.name));
+    draw(fig, BitMapBackend::new(&tmp, SIZE).into_drawing_area()).map_err(|e| enc(&png, e))?;
+    std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
+        path: png.display().to_string(),
+        source,
+    })?;
+    let mut text = String::new();
+    draw(
+        fig,
+        SVGBackend::with_string(&mut text, SIZE).into_drawing_area(),
+    )
+    .map_err(|e| enc(&svg, e))?;
+    crate::output::write_atomic(&svg, |w| {
+        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| e.to_string())
+    })?;
+    Ok((png, svg))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels() {
+        assert_eq!(tick(-2.22e-16), "0");
+        assert_eq!(tick(0.5), "0.5");
+        assert_eq!(tick(12.25), "12.25");
+        assert_eq!(tick(3e-5), "3.00e-5");
+    }
+
+    #[test]
+    fn renders_png_and_svg_with_text() {
+        let dir = std::env::temp_dir().join(format!("nanotele-fig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fig = Figure {
+            name: "t".into(),
+            title: "A sine".into(),
+            x_label: "time [s]".into(),
+            y_label: "force [N]".into(),
+            series: vec![
+                Series {
+                    label: "sin".into(),
+                    points: (0..100)
+                        .map(|i| (i as f64 * 0.01, (i as f64 * 0.1).sin()))
+                        .collect(),
+                },
+                Series {
+                    label: "cos".into(),
+                    points: (0..100)
+                        .map(|i| (i as f64 * 0.01, (i as f64 * 0.1).cos()))
+                        .collect(),
+                },
+            ],
+            spans: vec![Span {
+                label: "contact".into(),
+                from: 0.2,
+                to: 0.5,
+                colour: 0,
+            }],
+            caption: String::new(),
+        };
+        let (png, svg) = render(&fig, &dir).unwrap();
+        let bytes = std::fs::read(&png).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.contains("<svg") && text.contains("force [N]") && text.contains("contact"));
+        assert!(!dir.join(".t.partial.png").exists());
+    }
+}

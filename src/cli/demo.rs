@@ -1,0 +1,45 @@
+//! `nanotele demo`: the paper end to end (Fig. 9).
+
+use super::{Failure, ScenarioArgs, failed};
+use nanotele_lab::demo::{DemoOptions, run_demo, table};
+use std::path::PathBuf;
+
+/// The paper end to end (Fig. 9): collect, train both networks, run the four cases on both
+/// samples and the setting where the stability margin is gone; report, figures, summary.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Example:\n  nanotele demo --out out/demo\n  nanotele demo --quick --out out/demo-quick\n\nWrites DIR/report.html (self-contained), DIR/summary.json, DIR/figures/*.png|svg, DIR/dataset and DIR/models."
+)]
+pub struct Args {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Output folder.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// Fewer runs, thinner training data, one restart: a few seconds.
+    #[arg(long)]
+    quick: bool,
+    /// Seed of the design of experiments and of the training.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let s = a.scenario.load()?;
+    let start = std::time::Instant::now();
+    let opts = DemoOptions {
+        quick: a.quick,
+        seed: a.seed,
+    };
+    let summary = run_demo(&s, &a.out, opts, |step| {
+        eprintln!("[{:5.1} s] {step}", start.elapsed().as_secs_f64());
+    })
+    .map_err(failed)?;
+    print!("{}", table(&summary));
+    println!(
+        "report: {} ({:.1} s)",
+        a.out.join("report.html").display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

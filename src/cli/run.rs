@@ -1,0 +1,48 @@
+//! `nanotele run`: one indentation through the sampled haptic loop.
+
+use super::{Failure, ScenarioArgs, bad_input, failed, kebab};
+use anyhow::Context;
+use nanotele_core::{control::damping::DampingMode, scenario::EnvironmentKind};
+use std::path::PathBuf;
+
+/// Perform the indentation task through the sampled haptic loop.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Example:\n  nanotele run scenarios/paper-10gpa.toml --set task.target_depth_m=2e-9 --out out/run\n\nWrites DIR/timeseries.csv (one row per sample) and DIR/summary.json."
+)]
+pub struct Args {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Environment (overrides `environment.kind`).
+    #[arg(long, value_enum)]
+    environment: Option<EnvironmentKind>,
+    /// Injected damping of the local controller (overrides `damping.mode`).
+    #[arg(long, value_enum)]
+    damping: Option<DampingMode>,
+    /// Output folder.
+    #[arg(long, default_value = "out/run")]
+    out: PathBuf,
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let mut args = a.scenario;
+    if let Some(e) = a.environment {
+        args.set.push(format!("environment.kind={}", kebab(&e)));
+    }
+    if let Some(d) = a.damping {
+        args.set.push(format!("damping.mode={}", kebab(&d)));
+    }
+    let s = args.load()?;
+    let env = nanotele_lab::environments::load(&s, None).map_err(bad_input)?;
+    let run = nanotele_core::sim::run_with(&s, env);
+    nanotele_lab::output::write_run(&a.out, &run, &s)
+        .context("writing outputs")
+        .map_err(failed)?;
+    println!("{} -> {}", run.summary, a.out.display());
+    if let Some(f) = &run.summary.failure {
+        return Err(failed(anyhow::anyhow!(
+            "{f} (outputs up to there written, marked incomplete)"
+        )));
+    }
+    Ok(())
+}

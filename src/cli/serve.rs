@@ -1,0 +1,123 @@
+//! `nanotele serve`: the loop in real time against a device driver over UDP.
+
+use super::{Failure, ScenarioArgs, bad_input, failed};
+use anyhow::Context;
+use nanotele_core::environment::force_modification::ForceModification;
+use nanotele_core::scenario::Scenario;
+use nanotele_core::surrogate::model_file::ModelFile;
+use nanotele_lab::output::{OutputError, write_csv, write_json};
+use nanotele_rt::engine::{SessionRecord, SessionSummary};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Run the loop in real time against a device driver over UDP (docs/protocol.md).
+#[derive(clap::Args)]
+#[command(
+    after_help = "Example:\n  nanotele serve --listen 127.0.0.1:47000 --rate 1000 --duration 10 --out out/serve\n  cargo run --release --example driver -- --connect 127.0.0.1:47000 --rate 1000\n\nPrints `listening on ADDR`, waits for the driver's first packet, runs until the duration, a fault or Ctrl-C, then writes DIR/timeseries.csv (one row per period), DIR/summary.json and DIR/timing.json. Exit 1 if the session faulted (files still written)."
+)]
+pub struct Args {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// UDP address to bind (overrides `realtime.listen`; loopback unless named here).
+    #[arg(long, value_name = "ADDR:PORT")]
+    listen: Option<String>,
+    /// Loop rate [Hz] (overrides `sampling.rate_hz`).
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
+    /// Session length from the driver's first packet [s] (overrides `realtime.duration_s`).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// A trained network (`nanotele train`): it renders the environment, with the physics
+    /// alongside for the display (the paper's Fig. 8); the velocity estimate becomes the
+    /// high-gain observer the network was trained on unless `velocity.method` is set.
+    #[arg(long, value_name = "MODEL.json")]
+    model: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+/// Set by Ctrl-C (SIGINT) or SIGTERM: the session ramps its force down and ends.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    let mut args = a.scenario;
+    if let Some(l) = a.listen {
+        args.set.push(format!("realtime.listen={l:?}"));
+    }
+    if let Some(r) = a.rate {
+        args.set.push(format!("sampling.rate_hz={r:?}"));
+    }
+    if let Some(d) = a.duration {
+        args.set.push(format!("realtime.duration_s={d:?}"));
+    }
+    if a.model.is_some()
+        && !args
+            .set
+            .iter()
+            .any(|o| o.trim_start().starts_with("velocity.method"))
+    {
+        // the network was trained on observed velocities (`nanotele collect`)
+        args.set.push("velocity.method=high-gain-observer".into());
+    }
+    let s = args.load()?;
+    let model = a
+        .model
+        .map(|p| ModelFile::load(&p).map_err(|e| anyhow::anyhow!("--model {}: {e}", p.display())))
+        .transpose()
+        .map_err(bad_input)?;
+    let env = nanotele_lab::environments::load(&s, model.as_ref()).map_err(bad_input)?;
+    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")
+        .map_err(failed)?;
+    let rec = nanotele_rt::serve(&s, env, &STOP, |addr| {
+        use std::io::Write;
+        println!("listening on {addr}");
+        let _ = std::io::stdout().flush();
+    })
+    .map_err(failed)?;
+    write_session(&a.out, &rec, &s)
+        .context("writing outputs")
+        .map_err(failed)?;
+    println!("{rec} -> {}", a.out.display());
+    if let Some(f) = &rec.summary.fault {
+        return Err(failed(anyhow::anyhow!(
+            "session faulted: {f} (outputs written)"
+        )));
+    }
+    Ok(())
+}
+
+/// The content of a session's `summary.json`.
+#[derive(Debug, Serialize)]
+struct SessionSummaryFile<'a> {
+    /// Version that wrote it.
+    version: &'a str,
+    /// Scalar results.
+    #[serde(flatten)]
+    summary: &'a SessionSummary,
+    /// Force modification gains derived from the scenario (eq. 6-7).
+    force_modification: ForceModification,
+    /// The resolved scenario.
+    scenario: &'a Scenario,
+}
+
+/// Write `timeseries.csv`, `summary.json` and `timing.json` of a session into `dir`
+/// (created if missing).
+fn write_session(dir: &Path, r: &SessionRecord, s: &Scenario) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    write_csv(&dir.join("timeseries.csv"), &r.rows)?;
+    write_json(&dir.join("timing.json"), &r.timing)?;
+    write_json(
+        &dir.join("summary.json"),
+        &SessionSummaryFile {
+            version: env!("CARGO_PKG_VERSION"),
+            summary: &r.summary,
+            force_modification: ForceModification::new(s),
+            scenario: s,
+        },
+    )
+}

@@ -1,0 +1,102 @@
+//! `nanotele train`: a network psi by Levenberg-Marquardt.
+
+use super::{Failure, bad_input, failed};
+use anyhow::Context;
+use nanotele_core::surrogate::{lm::LmOptions, model_file::ModelFile};
+use nanotele_lab::experiment::dataset::Dataset;
+use nanotele_lab::experiment::learn::{Inputs, TrainRequest, train_network};
+use std::path::PathBuf;
+
+/// Train a network psi on a dataset by Levenberg-Marquardt (trainlm's schedule).
+#[derive(clap::Args)]
+#[command(
+    after_help = "Example:\n  nanotele train --data out/dataset --inputs position-velocity --out out/pv.json\n  nanotele train --data out/dataset-12gpa --inputs position-velocity --init out/pv.json --out out/pv-12gpa.json\n\nFits on the training runs of one material, stops on its validation runs, and writes the model file atomically. Progress goes to a terminal only."
+)]
+pub struct Args {
+    /// Dataset folder (from `nanotele collect`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Network inputs.
+    #[arg(long, value_enum)]
+    inputs: Inputs,
+    /// Model file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Hidden tansig neurons (one hidden layer; ignored with --init).
+    #[arg(long, default_value_t = 10)]
+    hidden: u32,
+    /// Base seed of the Nguyen-Widrow initialisations.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Warm start from this model file (same inputs).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Material of the dataset to train on [default: the dataset's first].
+    #[arg(long)]
+    material: Option<String>,
+    /// Training runs from different initialisations, best on validation kept [default: 3, or 1 with --init].
+    #[arg(long)]
+    restarts: Option<u32>,
+    /// Largest number of epochs per run (trainlm's epochs).
+    #[arg(long, default_value_t = 1000)]
+    max_epochs: u32,
+    /// Train on every N-th sample of the training and validation runs.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    stride: u32,
+}
+
+pub fn run(a: Args) -> Result<(), Failure> {
+    use std::io::IsTerminal;
+    let ds = Dataset::load(&a.data).map_err(bad_input)?;
+    let init_path = a.init.as_ref().map(|p| p.display().to_string());
+    let init_model = match &a.init {
+        Some(p) => Some(
+            ModelFile::load(p)
+                .map_err(|e| bad_input(anyhow::anyhow!("model file {}: {e}", p.display())))?,
+        ),
+        None => None,
+    };
+    let req = TrainRequest {
+        inputs: a.inputs,
+        material: a.material.as_deref(),
+        hidden: a.hidden as usize,
+        restarts: a
+            .restarts
+            .map_or(if a.init.is_some() { 1 } else { 3 }, |r| r as usize),
+        seed: a.seed,
+        init: init_model.as_ref().zip(init_path.as_deref()),
+        lm: LmOptions {
+            max_epochs: a.max_epochs as usize,
+            ..Default::default()
+        },
+        stride: a.stride as usize,
+    };
+    let terminal = std::io::stderr().is_terminal();
+    let trained = train_network(&ds, &req, |p| {
+        if terminal {
+            let r = p.record;
+            eprintln!(
+                "restart {}/{} epoch {:4} mu {:.1e} training mse {:.4e} validation mse {}",
+                p.restart + 1,
+                p.restarts,
+                r.epoch,
+                r.mu,
+                r.train_mse,
+                r.validation_mse
+                    .map_or("-".to_string(), |v| format!("{v:.4e}"))
+            );
+        }
+    })
+    .map_err(|e| {
+        if e.is_bad_input() {
+            bad_input(e)
+        } else {
+            failed(e)
+        }
+    })?;
+    nanotele_lab::output::save_model(&trained.model, &a.out)
+        .context("writing the model file")
+        .map_err(failed)?;
+    println!("{trained} -> {}", a.out.display());
+    Ok(())
+}
