@@ -1,40 +1,7 @@
 //! The binary on good and bad input: messages, exit status, and no partial outputs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn nanotele(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nanotele"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nanotele-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
-/// Exit 2, a single line that contains every `needle`, and nothing in `out`.
-fn assert_bad_input(o: &Output, needles: &[&str], out: &Path) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
-    for n in needles {
-        assert!(e.contains(n), "{e:?} lacks {n:?}");
-    }
-    assert!(!e.contains("panicked"), "{e}");
-    let left: Vec<_> = std::fs::read_dir(out)
-        .map(|d| d.flatten().collect())
-        .unwrap_or_default();
-    assert!(left.is_empty(), "no output files: {left:?}");
-}
+mod common;
+use common::*;
 
 #[test]
 fn bad_scenarios_and_overrides() {
@@ -76,7 +43,7 @@ fn bad_scenarios_and_overrides() {
         let f = dir.join(format!("case{i}.toml"));
         std::fs::write(&f, text).unwrap();
         let o = nanotele(&["run", f.to_str().unwrap(), "--out", outs]);
-        assert_bad_input(&o, needles, &out);
+        assert_bad_input_writes_nothing(&o, needles, &out);
     }
     let sets: &[(&str, &[&str])] = &[
         (
@@ -91,9 +58,9 @@ fn bad_scenarios_and_overrides() {
     ];
     for (set, needles) in sets {
         let o = nanotele(&["run", "--set", set, "--out", outs]);
-        assert_bad_input(&o, needles, &out);
+        assert_bad_input_writes_nothing(&o, needles, &out);
         let o = nanotele(&["force-curve", "--set", set, "--out", outs]);
-        assert_bad_input(&o, needles, &out);
+        assert_bad_input_writes_nothing(&o, needles, &out);
     }
     let o = nanotele(&[
         "run",
@@ -101,7 +68,7 @@ fn bad_scenarios_and_overrides() {
         "--out",
         outs,
     ]);
-    assert_bad_input(&o, &["missing.toml"], &out);
+    assert_bad_input_writes_nothing(&o, &["missing.toml"], &out);
 }
 
 #[test]
@@ -277,7 +244,7 @@ fn passivity_command_on_records() {
         let mut a = vec!["passivity", f.to_str().unwrap()];
         a.extend(args.iter());
         let o = nanotele(&a);
-        assert_bad_input(&o, needles, &none);
+        assert_bad_input_writes_nothing(&o, needles, &none);
     }
 }
 
@@ -366,7 +333,7 @@ fn environments_and_damping_modes() {
         "--out",
         bad.to_str().unwrap(),
     ]);
-    assert_bad_input(&o, &["curve.file"], &bad);
+    assert_bad_input_writes_nothing(&o, &["curve.file"], &bad);
     let missing = "curve.file=\"/nonexistent/curve.csv\"";
     let o = nanotele(&[
         "run",
@@ -377,7 +344,7 @@ fn environments_and_damping_modes() {
         "--out",
         bad.to_str().unwrap(),
     ]);
-    assert_bad_input(&o, &["/nonexistent/curve.csv"], &bad);
+    assert_bad_input_writes_nothing(&o, &["/nonexistent/curve.csv"], &bad);
     let unsorted = dir.join("unsorted.csv");
     std::fs::write(&unsorted, "position_m,force_n\n0.0,0.0\n0.0,1.0\n").unwrap();
     let set = format!("curve.file=\"{}\"", unsorted.display());
@@ -390,5 +357,5 @@ fn environments_and_damping_modes() {
         "--out",
         bad.to_str().unwrap(),
     ]);
-    assert_bad_input(&o, &["increase"], &bad);
+    assert_bad_input_writes_nothing(&o, &["increase"], &bad);
 }

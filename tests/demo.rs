@@ -1,5 +1,8 @@
 //! `nanotele demo --quick` end to end: the headline claims, read from summary.json.
 
+mod common;
+use common::*;
+
 use std::process::Command;
 
 fn case<'a>(s: &'a serde_json::Value, material: &str, case: &str) -> &'a serde_json::Value {
@@ -15,7 +18,8 @@ fn case<'a>(s: &'a serde_json::Value, material: &str, case: &str) -> &'a serde_j
 
 #[test]
 fn quick_demo_shows_the_papers_claims() {
-    let out = std::env::temp_dir().join(format!("nanotele-demo-{}", std::process::id()));
+    let scratch = tmp("demo");
+    let out = scratch.join("out");
     let _ = std::fs::remove_dir_all(&out);
     let o = Command::new(env!("CARGO_BIN_EXE_nanotele"))
         .args(["demo", "--quick", "--out", out.to_str().unwrap()])

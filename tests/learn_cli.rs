@@ -1,45 +1,14 @@
 //! `collect`, `train`, `eval` and `velocity` through the binary: outputs, the design and the
 //! split, and bad input (one line, exit status 2, no panic, no model file written).
 
+mod common;
+use common::*;
+
 use nanotele_core::surrogate::mlp::{Layout, Mlp};
 use nanotele_core::surrogate::model_file::{ModelFile, Quantity, TrainingMeta};
 use nanotele_core::surrogate::norm::{MinMaxScaler, Normaliser};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-fn nanotele(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nanotele"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nanotele-learn-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
-
-/// Exit 2 with a single line containing every needle, no panic.
-fn assert_bad_input(o: &Output, needles: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line: {e}");
-    assert!(!e.contains("panicked"), "{e}");
-    for n in needles {
-        assert!(e.contains(n), "{e:?} lacks {n:?}");
-    }
-}
 
 /// A small dataset (4 runs per material) and a position-only and a position-velocity model
 /// trained briefly on it, shared by the tests.
@@ -52,7 +21,7 @@ struct Fixture {
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        let dir = tmp("fixture");
+        let dir = tmp("fixture").keep();
         let data = dir.join("data");
         let o = nanotele(&["collect", "--runs", "4", "--seed", "3", "--out", s(&data)]);
         assert!(o.status.success(), "{}", stderr(&o));
@@ -200,7 +169,8 @@ fn collect_is_deterministic_for_a_seed() {
 #[test]
 fn eval_writes_errors_per_phase_and_a_plot() {
     let f = fixture();
-    let out = tmp("eval").join("out");
+    let scratch = tmp("eval");
+    let out = scratch.join("out");
     let o = nanotele(&[
         "eval",
         "--model",
@@ -260,7 +230,8 @@ fn eval_writes_errors_per_phase_and_a_plot() {
 
 #[test]
 fn velocity_writes_fig10_with_errors() {
-    let out = tmp("velocity").join("out");
+    let scratch = tmp("velocity");
+    let out = scratch.join("out");
     let o = nanotele(&["velocity", "--out", s(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j: serde_json::Value =
@@ -297,7 +268,7 @@ fn velocity_writes_fig10_with_errors() {
 /// Copy the fixture's dataset to a fresh folder, with `edit` applied to data.csv.
 fn damaged(name: &str, edit: impl Fn(&str) -> String) -> PathBuf {
     let f = fixture();
-    let d = tmp(name).join("data");
+    let d = tmp(name).keep().join("data");
     std::fs::create_dir_all(&d).unwrap();
     std::fs::copy(f.data.join("metadata.json"), d.join("metadata.json")).unwrap();
     let csv = std::fs::read_to_string(f.data.join("data.csv")).unwrap();
@@ -391,7 +362,8 @@ fn bad_datasets_are_refused_with_one_line() {
         "position",
         &["metadata.json says", "sha256:"],
     );
-    let missing = tmp("missing").join("nothing");
+    let scratch = tmp("missing");
+    let missing = scratch.join("nothing");
     train_fails(&missing, "position", &["cannot read", "metadata.json"]);
     let bad_meta = damaged("bad-meta", |c| c.to_string());
     std::fs::write(
@@ -499,7 +471,8 @@ fn bad_models_are_refused_with_one_line() {
 
 #[test]
 fn too_few_runs_and_bad_settings_are_bad_input() {
-    let out = tmp("few").join("out");
+    let scratch = tmp("few");
+    let out = scratch.join("out");
     assert_bad_input(
         &nanotele(&["collect", "--runs", "2", "--out", s(&out)]),
         &["--runs"],

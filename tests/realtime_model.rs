@@ -2,6 +2,9 @@
 //! offline loop and the engine give the same forces for the same device trajectory, and a bad
 //! model file is refused with exit status 2.
 
+mod common;
+use common::*;
+
 use nanotele_core::environment::{
     afm::AfmEnvironment, neural::NeuralEnvironment, shadow::Shadowed,
 };
@@ -22,7 +25,7 @@ fn engine_with_a_network_gives_the_offline_forces() {
     // both paths compute the same thing)
     let base = Scenario::load(None, &["velocity.method=high-gain-observer".into()]).unwrap();
     let mut c = collect::collect(&base, 3, 5).unwrap();
-    let dir = std::env::temp_dir().join(format!("nanotele-rtmodel-{}", std::process::id()));
+    let dir = tmp("rtmodel");
     collect::write(&dir, &mut c).unwrap();
     let ds = Dataset::load(&dir).unwrap();
     let req = learn::TrainRequest {
@@ -109,7 +112,7 @@ fn engine_with_a_network_gives_the_offline_forces() {
 
 #[test]
 fn serve_refuses_a_bad_model_file() {
-    let dir = std::env::temp_dir().join(format!("nanotele-rtbad-{}", std::process::id()));
+    let dir = tmp("rtbad");
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.json");
     std::fs::write(&bad, "{ not json").unwrap();

@@ -3,6 +3,9 @@
 //! assertion is structural (what the record contains), not a timing figure, and every wait is
 //! bounded.
 
+mod common;
+use common::*;
+
 use nanotele_core::environment::afm::AfmEnvironment;
 use nanotele_core::scenario::Scenario;
 use nanotele_rt::clock::MockClock;
@@ -46,17 +49,6 @@ fn rows(dir: &Path) -> Vec<Row> {
         .deserialize()
         .map(|r| r.unwrap())
         .collect()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("nanotele-rt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// The example driver, built by `cargo test` next to the test binaries.

@@ -1,19 +1,12 @@
 //! `collect --from-recording`: recorded session folders (here three `run` outputs) become a
 //! dataset that trains and evaluates like a simulated one; too few recordings are refused.
 
-use std::process::Command;
-
-fn nanotele(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_nanotele"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::*;
 
 #[test]
 fn recordings_make_a_dataset_that_trains() {
-    let dir = std::env::temp_dir().join(format!("nanotele-rec-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = tmp("rec");
     let mut recs = Vec::new();
     for d in ["1.5e-9", "2e-9", "2.5e-9"] {
         let out = dir.join(format!("r{d}"));

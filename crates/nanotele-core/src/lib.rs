@@ -18,3 +18,8 @@ pub mod physics;
 pub mod scenario;
 pub mod sim;
 pub mod surrogate;
+
+/// The README's library example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

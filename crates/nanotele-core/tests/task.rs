@@ -135,7 +135,8 @@ fn meniscus_adds_adhesion_on_retraction() {
 
 #[test]
 fn scenario_files_are_the_documented_defaults() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    // the scenario files live at the workspace root, two levels above this crate
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let ten = Scenario::from_file(&root.join("scenarios/paper-10gpa.toml")).unwrap();
     assert_eq!(
         ten,

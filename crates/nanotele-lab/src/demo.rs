@@ -20,7 +20,10 @@ use crate::experiment::learn::{self, Evaluation, Inputs, LearnError, TrainReques
 use crate::experiment::velocity_study;
 use crate::figure::{Figure, render};
 use crate::output::{OutputError, write_csv, write_json};
-use crate::report::html::{CaseRow, FigureRef, NetworkRow, ReportPage, Section, write_report};
+use crate::report::html::{
+    CaseRow, DemoPage, EnvironmentSection, FigureRef, MarginSection, MaterialSection, NetworkRow,
+    write_page,
+};
 use crate::report::run_figures;
 use nanotele_core::control::damping::DampingMode;
 use nanotele_core::control::velocity::VelocityMethod;
@@ -262,17 +265,256 @@ pub fn metrics(s: &Scenario, run: &Run) -> CaseMetrics {
     }
 }
 
-/// Run the demo, writing into `out`; `progress` receives one line per step.
-pub fn run_demo(
-    base: &Scenario,
-    out: &Path,
-    opts: DemoOptions,
-    mut progress: impl FnMut(&str),
-) -> Result<DemoSummary, DemoError> {
-    std::fs::create_dir_all(out).map_err(|source| OutputError::Io {
-        path: out.display().to_string(),
-        source,
-    })?;
+/// What the device feels in a case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rendered {
+    /// The physics AFM chain (eq. 1-8).
+    Physics,
+    /// The trained network psi(x, v), the physics alongside for the display and the reference.
+    Network,
+}
+
+/// Where a case's Miller alpha comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlphaFrom {
+    /// The rendered environment's own probe.
+    Rendered,
+    /// The trained network psi(x, v) (the hybrid: physics rendered, psi says how active it is).
+    Network,
+}
+
+/// The local controller of a case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injection {
+    /// No injected damping.
+    None,
+    /// Fixed "blind" damping, sized for the worst alpha the other cases saw over the task.
+    Blind,
+    /// Adaptive damping from Miller's alpha at every sample.
+    Adaptive,
+}
+
+/// One case of the comparison: a row of the table the demo is driven by.
+#[derive(Debug, Clone, Copy)]
+pub struct CaseSpec {
+    /// Key in file names and the table ("a", "unstable-none", ...).
+    pub key: &'static str,
+    /// Description in the table.
+    pub description: &'static str,
+    /// What the device feels.
+    pub rendered: Rendered,
+    /// Where alpha comes from.
+    pub alpha: AlphaFrom,
+    /// The controller.
+    pub injection: Injection,
+}
+
+/// The four cases per material (Figs. 11-17).
+pub const MATERIAL_CASES: [CaseSpec; 4] = [
+    CaseSpec {
+        key: "a",
+        description: "physics, no added damping",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Rendered,
+        injection: Injection::None,
+    },
+    CaseSpec {
+        key: "b",
+        description: "physics, fixed blind damping",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Rendered,
+        injection: Injection::Blind,
+    },
+    CaseSpec {
+        key: "c",
+        description: "neural environment psi(x, v), adaptive damping from psi (the paper)",
+        rendered: Rendered::Network,
+        alpha: AlphaFrom::Rendered,
+        injection: Injection::Adaptive,
+    },
+    CaseSpec {
+        key: "d",
+        description: "physics rendered, adaptive damping with alpha from psi (hybrid)",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Network,
+        injection: Injection::Adaptive,
+    },
+];
+
+/// The cases of the setting where the stability margin is gone ([`UNSTABLE_SETTING`]).
+pub const MARGIN_GONE_CASES: [CaseSpec; 3] = [
+    CaseSpec {
+        key: "unstable-none",
+        description: "margin gone: physics, no added damping",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Rendered,
+        injection: Injection::None,
+    },
+    CaseSpec {
+        key: "unstable-adaptive",
+        description: "margin gone: physics, adaptive damping (physics alpha)",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Rendered,
+        injection: Injection::Adaptive,
+    },
+    CaseSpec {
+        key: "unstable-adaptive-psi",
+        description: "margin gone: physics, adaptive damping with alpha from psi",
+        rendered: Rendered::Physics,
+        alpha: AlphaFrom::Network,
+        injection: Injection::Adaptive,
+    },
+];
+
+/// A trained position-velocity network as a case uses it: the network, the scenario it
+/// renders at (the one it was trained on), and the ratio of the case's force scaling to that
+/// scenario's (the rendered force is linear in alpha_f).
+struct Psi<'a> {
+    model: &'a ModelFile,
+    scenario: &'a Scenario,
+    force_ratio: f64,
+}
+
+/// The scenario of a case: `m` with the case's controller (`blind` [N s/m] for blind damping).
+fn case_scenario(m: &Scenario, spec: &CaseSpec, blind: f64) -> Scenario {
+    let mut c = m.clone();
+    match spec.injection {
+        Injection::None => {}
+        Injection::Blind => {
+            c.damping.mode = DampingMode::Fixed;
+            c.damping.fixed_n_s_per_m = blind;
+        }
+        Injection::Adaptive => c.damping.mode = DampingMode::Adaptive,
+    }
+    c
+}
+
+/// Perform the task of one case on scenario `sc`.
+fn run_case(sc: &Scenario, spec: &CaseSpec, psi: &Psi) -> Result<Run, DemoError> {
+    let net = || NeuralEnvironment::new(psi.model, psi.scenario);
+    Ok(match (spec.rendered, spec.alpha) {
+        (Rendered::Physics, AlphaFrom::Rendered) => {
+            run_loop(sc, HapticLoop::new(sc, AfmEnvironment::new(sc)))
+        }
+        (Rendered::Network, AlphaFrom::Rendered) => {
+            let env = Shadowed {
+                rendered: net()?,
+                shadow: AfmEnvironment::new(sc),
+            };
+            run_loop(sc, HapticLoop::new(sc, env))
+        }
+        (rendered, AlphaFrom::Network) => {
+            let (n, ratio) = (net()?, psi.force_ratio);
+            let model = Box::new(move |x, v| {
+                ratio * nanotele_core::environment::Environment::probe(&n, x, v)
+            });
+            match rendered {
+                Rendered::Physics => run_loop(
+                    sc,
+                    HapticLoop::new(sc, AfmEnvironment::new(sc)).with_alpha_model(model),
+                ),
+                Rendered::Network => {
+                    let env = Shadowed {
+                        rendered: net()?,
+                        shadow: AfmEnvironment::new(sc),
+                    };
+                    run_loop(sc, HapticLoop::new(sc, env).with_alpha_model(model))
+                }
+            }
+        }
+    })
+}
+
+/// A case performed: its scenario and run.
+struct Performed {
+    spec: CaseSpec,
+    scenario: Scenario,
+    run: Run,
+}
+
+/// Perform `specs` on `m`: first every case that is not blind, then the blind ones, sized
+/// for the worst alpha the others saw over the task; returned in the order of `specs`, with
+/// the blind damping used.
+fn perform(
+    m: &Scenario,
+    specs: &[CaseSpec],
+    psi: &Psi,
+) -> Result<(Vec<Performed>, Option<f64>), DemoError> {
+    let mut done: Vec<Option<Performed>> = specs.iter().map(|_| None).collect();
+    for (slot, spec) in done.iter_mut().zip(specs) {
+        if spec.injection != Injection::Blind {
+            let sc = case_scenario(m, spec, 0.0);
+            let run = run_case(&sc, spec, psi)?;
+            *slot = Some(Performed {
+                spec: *spec,
+                scenario: sc,
+                run,
+            });
+        }
+    }
+    let mut blind_used = None;
+    if specs.iter().any(|c| c.injection == Injection::Blind) {
+        let worst = done
+            .iter()
+            .flatten()
+            .map(|p| p.run.summary.alpha_max)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let blind = ((1.0 + m.damping.margin_fraction) * worst - delta_available(m)).max(0.0);
+        blind_used = Some(blind);
+        for (slot, spec) in done.iter_mut().zip(specs) {
+            if spec.injection == Injection::Blind {
+                let sc = case_scenario(m, spec, blind);
+                let run = run_case(&sc, spec, psi)?;
+                *slot = Some(Performed {
+                    spec: *spec,
+                    scenario: sc,
+                    run,
+                });
+            }
+        }
+    }
+    Ok((done.into_iter().flatten().collect(), blind_used))
+}
+
+/// The runs of `performed` by key.
+fn rows_of<'a>(performed: &'a [Performed], key: &str) -> &'a [nanotele_core::sim::Row] {
+    performed
+        .iter()
+        .find(|p| p.spec.key == key)
+        .map_or(&[], |p| p.run.rows.as_slice())
+}
+
+/// Where the demo writes.
+struct Dirs {
+    out: PathBuf,
+    data: PathBuf,
+    models: PathBuf,
+    figures: PathBuf,
+    cases: PathBuf,
+}
+
+impl Dirs {
+    fn create(out: &Path) -> Result<Self, OutputError> {
+        let d = Self {
+            out: out.to_path_buf(),
+            data: out.join("dataset"),
+            models: out.join("models"),
+            figures: out.join("figures"),
+            cases: out.join("cases"),
+        };
+        for p in [&d.out, &d.models, &d.figures, &d.cases] {
+            std::fs::create_dir_all(p).map_err(|source| OutputError::Io {
+                path: p.display().to_string(),
+                source,
+            })?;
+        }
+        Ok(d)
+    }
+}
+
+/// The scenario every case starts from (module doc): the observer's velocity, 40 % of the
+/// grip's damping counted unless the scenario sets a bound, psi differenced over its scale.
+fn demo_scenario(base: &Scenario) -> Scenario {
     let mut s = base.clone();
     s.velocity.method = VelocityMethod::HighGainObserver;
     // The paper counts "the system's own dissipation including inherent master and human
@@ -285,23 +527,25 @@ pub fn run_demo(
     // over 5 mm/s and 10 um (the physics cases are unaffected: their probe is smooth)
     s.damping.fd_velocity_m_per_s = PSI_FD_VELOCITY_M_PER_S;
     s.damping.fd_position_m = PSI_FD_POSITION_M;
+    s
+}
 
-    progress(&format!(
-        "collecting {} runs per material on the physics environment",
-        opts.runs()
-    ));
-    let mut c = collect::collect(&s, opts.runs(), opts.seed)?;
-    let data_dir = out.join("dataset");
-    collect::write(&data_dir, &mut c)?;
-    let ds = Dataset::load(&data_dir)?;
+/// A material's position-velocity network.
+struct MaterialPsi {
+    name: String,
+    youngs_modulus_pa: f64,
+    model: ModelFile,
+}
 
-    let models_dir = out.join("models");
-    std::fs::create_dir_all(&models_dir).map_err(|source| OutputError::Io {
-        path: models_dir.display().to_string(),
-        source,
-    })?;
+/// Stage 2: both networks per material, saved and evaluated on the test runs.
+fn train_stage(
+    ds: &Dataset,
+    dirs: &Dirs,
+    opts: DemoOptions,
+    progress: &mut impl FnMut(&str),
+) -> Result<(Vec<NetworkResult>, Vec<MaterialPsi>), DemoError> {
     let mut networks = Vec::new();
-    let mut psi: Vec<(String, f64, ModelFile)> = Vec::new();
+    let mut psi = Vec::new();
     for mat in ds.metadata.materials.clone() {
         for inputs in [Inputs::Position, Inputs::PositionVelocity] {
             progress(&format!(
@@ -322,11 +566,13 @@ pub fn run_demo(
                 },
                 stride: opts.stride(),
             };
-            let trained = learn::train_network(&ds, &req, |_| {})?;
-            let path = models_dir.join(format!("{}-{}.json", mat.name, inputs.name()));
+            let trained = learn::train_network(ds, &req, |_| {})?;
+            let path = dirs
+                .models
+                .join(format!("{}-{}.json", mat.name, inputs.name()));
             crate::output::save_model(&trained.model, &path)?;
             let (evaluation, _) = learn::evaluate(
-                &ds,
+                ds,
                 &trained.model,
                 &path.display().to_string(),
                 Some(&mat.name),
@@ -342,32 +588,76 @@ pub fn run_demo(
                 evaluation,
             });
             if inputs == Inputs::PositionVelocity {
-                psi.push((mat.name.clone(), mat.youngs_modulus_pa, trained.model));
+                psi.push(MaterialPsi {
+                    name: mat.name.clone(),
+                    youngs_modulus_pa: mat.youngs_modulus_pa,
+                    model: trained.model,
+                });
             }
         }
     }
+    Ok((networks, psi))
+}
 
-    let figs_dir = out.join("figures");
-    std::fs::create_dir_all(&figs_dir).map_err(|source| OutputError::Io {
-        path: figs_dir.display().to_string(),
-        source,
-    })?;
-    let cases_dir = out.join("cases");
-    std::fs::create_dir_all(&cases_dir).map_err(|source| OutputError::Io {
-        path: cases_dir.display().to_string(),
-        source,
-    })?;
-    let mut cases = Vec::new();
-    let mut blind = Vec::new();
-    let mut sections = Vec::new();
-    // Fig. 3 and Fig. 10
-    progress("force curve and velocity estimation");
-    let mut curves = Vec::new();
-    for (name, e, _) in &psi {
-        let mut m = s.clone();
-        m.tip_sample.youngs_modulus_pa = *e;
-        curves.push((name.clone(), force_curve(&m, 1500)));
+/// Write each performed case's time series and its row of the table.
+fn record_cases(
+    material: &str,
+    performed: &[Performed],
+    dirs: &Dirs,
+    cases: &mut Vec<CaseResult>,
+) -> Result<(), DemoError> {
+    for p in performed {
+        write_csv(
+            &dirs.cases.join(format!("{material}_{}.csv", p.spec.key)),
+            &p.run.rows,
+        )?;
+        cases.push(CaseResult {
+            material: material.into(),
+            case: p.spec.key.into(),
+            description: p.spec.description.into(),
+            metrics: metrics(&p.scenario, &p.run),
+        });
     }
+    Ok(())
+}
+
+/// Render figures into `dir` and load them for the page.
+fn fig_refs(figs: &[Figure], dir: &Path) -> Result<Vec<FigureRef>, OutputError> {
+    figs.iter().map(|f| fig_ref(f, dir)).collect()
+}
+
+/// Run the whole pipeline into `out`; `progress` is told each step.
+pub fn run_demo(
+    base: &Scenario,
+    out: &Path,
+    opts: DemoOptions,
+    mut progress: impl FnMut(&str),
+) -> Result<DemoSummary, DemoError> {
+    let dirs = Dirs::create(out)?;
+    let s = demo_scenario(base);
+
+    // 1. training data on the physics environment
+    progress(&format!(
+        "collecting {} runs per material on the physics environment",
+        opts.runs()
+    ));
+    let mut c = collect::collect(&s, opts.runs(), opts.seed)?;
+    collect::write(&dirs.data, &mut c)?;
+    let ds = Dataset::load(&dirs.data)?;
+
+    // 2. both networks per material
+    let (networks, psi) = train_stage(&ds, &dirs, opts, &mut progress)?;
+
+    // 3. the environment and the velocity estimate: Fig. 3 and Fig. 10
+    progress("force curve and velocity estimation");
+    let curves: Vec<(String, crate::experiment::force_curve::ForceCurve)> = psi
+        .iter()
+        .map(|p| {
+            let mut m = s.clone();
+            m.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
+            (p.name.clone(), force_curve(&m, 1500))
+        })
+        .collect();
     let curve_refs: Vec<(&str, &crate::experiment::force_curve::ForceCurve)> =
         curves.iter().map(|(n, c)| (n.as_str(), c)).collect();
     let f3 = run_figures::force_curve(
@@ -376,7 +666,7 @@ pub fn run_demo(
         &curve_refs,
     );
     let vel = velocity_study::velocity_study(&s);
-    velocity_study::write(&figs_dir, &vel)?;
+    velocity_study::write(&dirs.figures, &vel)?;
     let f10 = FigureRef::load(
         "Fig. 10: velocity from differentiation and from the high-gain observer",
         &format!(
@@ -384,126 +674,77 @@ pub fn run_demo(
             vel.summary.differentiated.rms_m_per_s * 1e3,
             vel.summary.observed.rms_m_per_s * 1e3
         ),
-        &figs_dir.join("velocity.png"),
-        &figs_dir.join("velocity.svg"),
+        &dirs.figures.join("velocity.png"),
+        &dirs.figures.join("velocity.svg"),
     )?;
-    sections.push(Section {
-        heading: "The environment and the velocity estimate".into(),
-        text: "The quasi-static force curve of the tip-sample interaction (DMT with van der Waals attraction) and the velocity estimates the network is trained on.".into(),
-        figures: vec![fig_ref(&f3, &figs_dir)?, f10],
-    });
+    let environment = EnvironmentSection {
+        figures: vec![fig_ref(&f3, &dirs.figures)?, f10],
+    };
 
-    for (name, e, model) in &psi {
+    // 4. the four cases per material
+    let mut cases = Vec::new();
+    let mut blind = Vec::new();
+    let mut materials = Vec::new();
+    for p in &psi {
         let mut m = s.clone();
-        m.tip_sample.youngs_modulus_pa = *e;
-        progress(&format!("four cases on {name}"));
-        let delta = delta_available(&m);
-        // (a) physics, no damping
-        let a = run_loop(&m, HapticLoop::new(&m, AfmEnvironment::new(&m)));
-        // (c) the neural environment with adaptive damping from psi
-        let mut mc = m.clone();
-        mc.damping.mode = DampingMode::Adaptive;
-        let net = NeuralEnvironment::new(model, &mc)?;
-        let cenv = Shadowed {
-            rendered: net.clone(),
-            shadow: AfmEnvironment::new(&mc),
+        m.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
+        progress(&format!("four cases on {}", p.name));
+        let net = Psi {
+            model: &p.model,
+            scenario: &m,
+            force_ratio: 1.0,
         };
-        let c = run_loop(&mc, HapticLoop::new(&mc, cenv));
-        // (d) physics rendered, alpha from psi
-        let net_d = net.clone();
-        let d = run_loop(
-            &mc,
-            HapticLoop::new(&mc, AfmEnvironment::new(&mc)).with_alpha_model(Box::new(
-                move |x, v| nanotele_core::environment::Environment::probe(&net_d, x, v),
-            )),
-        );
-        // (b) blind damping: enough for the worst sample of the task, at all times
-        // the worst alpha any of the controllers saw over the task
-        let worst = a
-            .summary
-            .alpha_max
-            .max(c.summary.alpha_max)
-            .max(d.summary.alpha_max);
-        let b_fixed = ((1.0 + m.damping.margin_fraction) * worst - delta).max(0.0);
-        blind.push((name.clone(), b_fixed));
-        let mut mb = m.clone();
-        mb.damping.mode = DampingMode::Fixed;
-        mb.damping.fixed_n_s_per_m = b_fixed;
-        let b = run_loop(&mb, HapticLoop::new(&mb, AfmEnvironment::new(&mb)));
-        let runs = [
-            ("a", "physics, no added damping", &a, &m),
-            ("b", "physics, fixed blind damping", &b, &mb),
-            (
-                "c",
-                "neural environment psi(x, v), adaptive damping from psi (the paper)",
-                &c,
-                &mc,
-            ),
-            (
-                "d",
-                "physics rendered, adaptive damping with alpha from psi (hybrid)",
-                &d,
-                &mc,
-            ),
-        ];
-        for (key, desc, run, sc) in runs {
-            write_csv(&cases_dir.join(format!("{name}_{key}.csv")), &run.rows)?;
-            cases.push(CaseResult {
-                material: name.clone(),
-                case: key.into(),
-                description: desc.into(),
-                metrics: metrics(sc, run),
-            });
-        }
+        let (performed, blind_used) = perform(&m, &MATERIAL_CASES, &net)?;
+        let b_fixed = blind_used.unwrap_or(0.0);
+        blind.push((p.name.clone(), b_fixed));
+        record_cases(&p.name, &performed, &dirs, &mut cases)?;
+        let name = &p.name;
+        let rows = |k| rows_of(&performed, k);
         let lab = |k: &str| format!("({k})");
         let figs = [
             run_figures::positions(
                 &format!("{name}_positions"),
                 &format!("{name}: master and scaled slave positions, case (c)"),
-                &c.rows,
+                rows("c"),
                 m.scaling.position,
             ),
             run_figures::distance(
                 &format!("{name}_distance"),
                 &format!("{name}: tip-surface distance"),
                 &[
-                    (&lab("c"), &c.rows),
-                    (&lab("a"), &a.rows),
-                    (&lab("d"), &d.rows),
+                    (&lab("c"), rows("c")),
+                    (&lab("a"), rows("a")),
+                    (&lab("d"), rows("d")),
                 ],
             ),
             run_figures::reflected_force(
                 &format!("{name}_force"),
                 &format!("{name}: force reflected to the operator"),
-                &[(&lab("c"), &c.rows), (&lab("a"), &a.rows)],
+                &[(&lab("c"), rows("c")), (&lab("a"), rows("a"))],
             ),
             run_figures::damping(
                 &format!("{name}_damping"),
                 &format!("{name}: injected damping"),
                 &[
-                    (&lab("c"), &c.rows),
-                    (&lab("d"), &d.rows),
-                    (&lab("b"), &b.rows),
+                    (&lab("c"), rows("c")),
+                    (&lab("d"), rows("d")),
+                    (&lab("b"), rows("b")),
                 ],
             ),
         ];
-        let mut refs = Vec::new();
-        for f in &figs {
-            refs.push(fig_ref(f, &figs_dir)?);
-        }
-        sections.push(Section {
-            heading: format!("Indentation on {name} (Figs. 11-17)"),
-            text: format!(
-                "Case (c) is the paper's architecture: the network renders the environment, Miller's alpha comes from it at every sample and the missing dissipation is injected. Blind damping (b) is {b_fixed:.4} N s/m at all times. delta_available = {delta:.4} N s/m (the device's damping and 40 % of the grip's, from their transfer functions)."
-            ),
-            figures: refs,
+        materials.push(MaterialSection {
+            name: name.clone(),
+            blind_n_s_per_m: format!("{b_fixed:.4}"),
+            delta_n_s_per_m: format!("{:.4}", delta_available(&m)),
+            figures: fig_refs(&figs, &dirs.figures)?,
         });
     }
 
-    // the setting where the margin is gone
-    if let Some((name, e, model)) = psi
+    // 5. the setting where the margin is gone, on the 10 GPa sample (or the first)
+    let mut margin_gone = None;
+    if let Some(p) = psi
         .iter()
-        .find(|p| (p.1 - 10e9).abs() < 1e6)
+        .find(|p| (p.youngs_modulus_pa - 10e9).abs() < 1e6)
         .or(psi.first())
     {
         progress("the setting where the stability margin is gone");
@@ -511,75 +752,42 @@ pub fn run_demo(
         let mut s0 = s.clone();
         s0.damping.operator_lower_bound_n_s_per_m = 0.0;
         let mut u = s0.with_overrides(&sets)?;
-        u.tip_sample.youngs_modulus_pa = *e;
+        u.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
         u.damping.operator_lower_bound_n_s_per_m = OPERATOR_SHARE * u.operator.damping_n_s_per_m;
-        let none = run_loop(&u, HapticLoop::new(&u, AfmEnvironment::new(&u)));
-        let mut ua = u.clone();
-        ua.damping.mode = DampingMode::Adaptive;
-        let phys = run_loop(&ua, HapticLoop::new(&ua, AfmEnvironment::new(&ua)));
         // psi was trained at the paper's force scaling: the rendered force is linear in alpha_f
-        let ratio = u.scaling.force / s.scaling.force;
-        let net = NeuralEnvironment::new(model, &s)?;
-        let hyb = run_loop(
-            &ua,
-            HapticLoop::new(&ua, AfmEnvironment::new(&ua)).with_alpha_model(Box::new(
-                move |x, v| ratio * nanotele_core::environment::Environment::probe(&net, x, v),
-            )),
-        );
-        for (key, desc, run, sc) in [
-            (
-                "unstable-none",
-                "margin gone: physics, no added damping",
-                &none,
-                &u,
-            ),
-            (
-                "unstable-adaptive",
-                "margin gone: physics, adaptive damping (physics alpha)",
-                &phys,
-                &ua,
-            ),
-            (
-                "unstable-adaptive-psi",
-                "margin gone: physics, adaptive damping with alpha from psi",
-                &hyb,
-                &ua,
-            ),
-        ] {
-            write_csv(&cases_dir.join(format!("{name}_{key}.csv")), &run.rows)?;
-            cases.push(CaseResult {
-                material: name.clone(),
-                case: key.into(),
-                description: desc.into(),
-                metrics: metrics(sc, run),
-            });
-        }
+        let net = Psi {
+            model: &p.model,
+            scenario: &s,
+            force_ratio: u.scaling.force / s.scaling.force,
+        };
+        let (performed, _) = perform(&u, &MARGIN_GONE_CASES, &net)?;
+        record_cases(&p.name, &performed, &dirs, &mut cases)?;
+        let rows = |k| rows_of(&performed, k);
+        let name = &p.name;
         let figs = [
             run_figures::reflected_force(
                 "unstable_force",
                 &format!("{name}, margin gone: force on the device"),
-                &[("no damping", &none.rows), ("adaptive", &phys.rows)],
+                &[
+                    ("no damping", rows("unstable-none")),
+                    ("adaptive", rows("unstable-adaptive")),
+                ],
             ),
             run_figures::damping(
                 "unstable_damping",
                 &format!("{name}, margin gone: injected damping"),
                 &[
-                    ("adaptive (physics alpha)", &phys.rows),
-                    ("adaptive (alpha from psi)", &hyb.rows),
+                    ("adaptive (physics alpha)", rows("unstable-adaptive")),
+                    ("adaptive (alpha from psi)", rows("unstable-adaptive-psi")),
                 ],
             ),
         ];
-        let mut refs = Vec::new();
-        for f in &figs {
-            refs.push(fig_ref(f, &figs_dir)?);
-        }
-        sections.push(Section {
-            heading: "When the stability margin is gone".into(),
-            text: "The paper chose alpha_f so that the loop is stable. Here it is not: a 250 Hz loop, a light fingertip grip (0.02 kg, 0.5 N s/m) and twice the paper's force scaling make alpha = sigma T / 2 exceed what device and hand dissipate. Without damping the contact chatters and the environment puts out energy; with adaptive damping it settles.".into(),
-            figures: refs,
+        margin_gone = Some(MarginSection {
+            figures: fig_refs(&figs, &dirs.figures)?,
         });
     }
 
+    // 6. summary and report
     let summary = DemoSummary {
         version: env!("CARGO_PKG_VERSION").into(),
         quick: opts.quick,
@@ -589,20 +797,17 @@ pub fn run_demo(
         networks,
     };
     progress("writing the report");
-    write_json(&out.join("summary.json"), &summary)?;
-    let page = ReportPage {
-        title: "nanotele: stable nano-telemanipulation by adaptive tuning of the haptic interface dissipation".into(),
-        intro: format!(
-            "The design procedure of Samadzade et al. (Fig. 9), reproduced by `nanotele demo{}`: {} training runs per material recorded on the physics environment, two networks trained per material by Levenberg-Marquardt, then the indentation task in four cases per material.",
-            if opts.quick { " --quick" } else { "" },
-            opts.runs()
-        ),
-        cases_text: "(a) physics, no added damping; (b) physics, fixed blind damping sized for the worst alpha of the task; (c) the neural environment psi(x, v) with adaptive damping from psi (the paper); (d) physics rendered with adaptive damping from psi. Force RMS error: felt force (including injected damping) against the physics force at the same input. Tracking: slave against scaled master in free motion.".into(),
+    write_json(&dirs.out.join("summary.json"), &summary)?;
+    let page = DemoPage {
+        command: format!("nanotele demo{}", if opts.quick { " --quick" } else { "" }),
+        runs: opts.runs(),
         rows: summary.cases.iter().map(case_row).collect(),
         networks: summary.networks.iter().map(network_row).collect(),
-        sections,
+        environment,
+        materials,
+        margin_gone,
     };
-    write_report(&out.join("report.html"), &page)?;
+    write_page(&dirs.out.join("report.html"), &page)?;
     Ok(summary)
 }
 

@@ -30,6 +30,9 @@ pub enum SetupError {
 }
 
 /// An environment chosen at run time.
+///
+/// One value lives per run, so the AFM chain is held inline (no indirection in the hot path).
+#[allow(clippy::large_enum_variant)]
 pub enum AnyEnvironment {
     /// The augmented AFM chain (eq. 1-8).
     Afm(AfmEnvironment),

@@ -114,8 +114,60 @@ pub struct ReportPage {
     pub sections: Vec<Section>,
 }
 
+/// The figures of the demo's section on the environment (Figs. 3 and 10).
+#[derive(Debug, Clone)]
+pub struct EnvironmentSection {
+    /// Figures.
+    pub figures: Vec<FigureRef>,
+}
+
+/// The demo's section on one material (Figs. 11-17).
+#[derive(Debug, Clone)]
+pub struct MaterialSection {
+    /// Material name, e.g. "10GPa".
+    pub name: String,
+    /// Blind damping of case (b) [N s/m], formatted.
+    pub blind_n_s_per_m: String,
+    /// delta_available [N s/m], formatted.
+    pub delta_n_s_per_m: String,
+    /// Figures.
+    pub figures: Vec<FigureRef>,
+}
+
+/// The demo's section on the setting where the margin is gone.
+#[derive(Debug, Clone)]
+pub struct MarginSection {
+    /// Figures.
+    pub figures: Vec<FigureRef>,
+}
+
+/// The demo's page: its prose is the template `templates/demo.html`, filled with the numbers.
+#[derive(Template)]
+#[template(path = "demo.html")]
+pub struct DemoPage {
+    /// The command that made it.
+    pub command: String,
+    /// Training runs per material.
+    pub runs: u32,
+    /// Cases table.
+    pub rows: Vec<CaseRow>,
+    /// Networks table.
+    pub networks: Vec<NetworkRow>,
+    /// Figs. 3 and 10.
+    pub environment: EnvironmentSection,
+    /// One section per material.
+    pub materials: Vec<MaterialSection>,
+    /// The margin-gone setting, when it ran.
+    pub margin_gone: Option<MarginSection>,
+}
+
 /// Render the page to `path` atomically.
 pub fn write_report(path: &Path, page: &ReportPage) -> Result<(), OutputError> {
+    write_page(path, page)
+}
+
+/// Render any page template to `path` atomically.
+pub fn write_page(path: &Path, page: &impl Template) -> Result<(), OutputError> {
     let html = page.render().map_err(|e| OutputError::Encode {
         path: path.display().to_string(),
         detail: e.to_string(),
