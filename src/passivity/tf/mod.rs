@@ -29,11 +29,21 @@
 //! Poles on the boundary (for instance the pole at `s = 0` of a spring `k / s`) are accepted:
 //! the passivity definition allows simple boundary poles with a positive residue (not checked
 //! here), and the grid never lands on them.
+//!
+//! The module is split by concern: this file holds the transfer functions and their public
+//! API, `poly` the real polynomials (products, sums, evaluation, roots) and `nyquist` the
+//! frequency-grid search behind the ISP and OSP indices.
 
-use nalgebra::{Complex, DMatrix, Schur};
+use nalgebra::{Complex, DMatrix};
 use serde::Serialize;
 
 use super::error::{PassivityError, Result, check_finite, check_scalar, check_step};
+
+mod nyquist;
+mod poly;
+
+pub use nyquist::{FrequencyIndex, NyquistOptions};
+use poly::{eigenvalues, horner, poly_add, poly_from_roots, poly_mul, roots, trim};
 
 /// Whether a transfer function is in `s` (continuous time) or in `z` (sampled with step `dt`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -76,38 +86,6 @@ pub enum Stability {
     Marginal,
     /// At least one pole outside the stability region.
     Unstable,
-}
-
-/// Options of the frequency grid used by the passivity indices.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct NyquistOptions {
-    /// Grid points per decade of frequency. Default: 100.
-    pub points_per_decade: usize,
-    /// Decades of margin below the smallest and (continuous) above the largest pole or zero
-    /// magnitude. Default: 4.
-    pub decades_beyond: f64,
-    /// Relative width in frequency at which the golden-section refinement stops. Default: 1e-10.
-    pub refine_tolerance: f64,
-}
-
-impl Default for NyquistOptions {
-    fn default() -> Self {
-        Self {
-            points_per_decade: 100,
-            decades_beyond: 4.0,
-            refine_tolerance: 1e-10,
-        }
-    }
-}
-
-/// A frequency-domain passivity index and the frequency where the bound is tight.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct FrequencyIndex {
-    /// The index (`phi` for ISP, `rho` for OSP), in the units of output/input (ISP) or
-    /// input/output (OSP); negative means a lack of passivity of that size.
-    pub value: f64,
-    /// Frequency where the minimum is reached [rad/s]; `0` or `f64::INFINITY` for the limits.
-    pub omega_rad_per_s: f64,
 }
 
 /// A rational transfer function `num / den` in `s` or `z`, coefficients in descending powers.
@@ -409,180 +387,6 @@ impl Tf {
             Err(e) => Err(e),
         }
     }
-
-    fn index(&self, opts: &NyquistOptions, osp: bool) -> Result<FrequencyIndex> {
-        if opts.points_per_decade < 2 {
-            return Err(PassivityError::InvalidParameter {
-                name: "points_per_decade",
-                value: opts.points_per_decade as f64,
-                allowed: ">= 2",
-            });
-        }
-        if !(opts.decades_beyond.is_finite() && opts.decades_beyond >= 0.0) {
-            return Err(PassivityError::InvalidParameter {
-                name: "decades_beyond",
-                value: opts.decades_beyond,
-                allowed: "finite and >= 0",
-            });
-        }
-        if !(opts.refine_tolerance.is_finite() && opts.refine_tolerance > 0.0) {
-            return Err(PassivityError::InvalidParameter {
-                name: "refine_tolerance",
-                value: opts.refine_tolerance,
-                allowed: "finite and > 0",
-            });
-        }
-        let poles = self.poles()?;
-        if let (_, Some(p)) = self.classify(&poles) {
-            return Err(PassivityError::UnstablePole { re: p.re, im: p.im });
-        }
-        let zero_tf = self.num.iter().all(|c| *c == 0.0);
-        if zero_tf {
-            return Ok(FrequencyIndex {
-                value: if osp { f64::INFINITY } else { 0.0 },
-                omega_rad_per_s: 0.0,
-            });
-        }
-        let zeros = self.zeros()?;
-
-        // The quantity whose minimum is the index.
-        let f = |omega: f64| -> Option<f64> {
-            let p = self.point(omega);
-            let (a, b) = if osp {
-                (horner(&self.den, p), horner(&self.num, p))
-            } else {
-                (horner(&self.num, p), horner(&self.den, p))
-            };
-            if b.norm() == 0.0 {
-                return None;
-            }
-            let v = (a / b).re;
-            v.is_finite().then_some(v)
-        };
-
-        let mut best: Option<(f64, f64)> = None;
-        let mut consider = |value: f64, omega: f64| {
-            if best.is_none_or(|(v, _)| value < v) {
-                best = Some((value, omega));
-            }
-        };
-
-        // Limits w = 0 (both domains) and w -> inf (continuous, when finite).
-        if let Some(v) = f(0.0) {
-            consider(v, 0.0);
-        }
-        if self.domain == Domain::Continuous {
-            let (top, bottom) = if osp {
-                (&self.den, &self.num)
-            } else {
-                (&self.num, &self.den)
-            };
-            if top.len() < bottom.len() {
-                consider(0.0, f64::INFINITY);
-            } else if top.len() == bottom.len() {
-                consider(top[0] / bottom[0], f64::INFINITY);
-            }
-        }
-
-        let grid = self.grid(&poles, &zeros, opts);
-        let values: Vec<Option<f64>> = grid.iter().map(|&w| f(w)).collect();
-        let mut minima: Vec<(f64, usize)> = Vec::new();
-        for (i, v) in values.iter().enumerate() {
-            let Some(v) = *v else { continue };
-            consider(v, grid[i]);
-            let left = if i == 0 { None } else { values[i - 1] };
-            let right = values.get(i + 1).copied().flatten();
-            if let (Some(l), Some(r)) = (left, right)
-                && v <= l
-                && v <= r
-            {
-                minima.push((v, i));
-            }
-        }
-        minima.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for &(_, i) in minima.iter().take(16) {
-            let (w, v) = golden_section_log(&f, grid[i - 1], grid[i + 1], opts.refine_tolerance);
-            consider(v, w);
-        }
-        let (value, omega) = best.unwrap_or((f64::INFINITY, 0.0));
-        Ok(FrequencyIndex {
-            value,
-            omega_rad_per_s: omega,
-        })
-    }
-
-    /// Logarithmic frequency grid [rad/s] for the index search.
-    fn grid(
-        &self,
-        poles: &[Complex<f64>],
-        zeros: &[Complex<f64>],
-        opts: &NyquistOptions,
-    ) -> Vec<f64> {
-        let margin = 10f64.powf(opts.decades_beyond);
-        // Characteristic frequencies of the roots, and whether each lies on the boundary.
-        let chars: Vec<(f64, bool)> = poles
-            .iter()
-            .chain(zeros)
-            .filter_map(|r| {
-                let (w, boundary) = match self.domain {
-                    Domain::Continuous => (r.norm(), r.re.abs() <= 1e-8 * r.norm()),
-                    Domain::Discrete { dt } => {
-                        if r.norm() == 0.0 {
-                            return None;
-                        }
-                        let l = r.ln();
-                        (l.norm() / dt, l.re.abs() <= 1e-8 * l.norm().max(1e-300))
-                    }
-                };
-                (w.is_finite() && w > 0.0).then_some((w, boundary))
-            })
-            .collect();
-        let (mut lo, mut hi) = chars
-            .iter()
-            .fold((f64::INFINITY, 0.0_f64), |(a, b), (w, _)| {
-                (a.min(*w), b.max(*w))
-            });
-        if chars.is_empty() {
-            lo = 1.0;
-            hi = 1.0;
-        }
-        let nyquist = match self.domain {
-            Domain::Continuous => None,
-            Domain::Discrete { dt } => Some(std::f64::consts::PI / dt),
-        };
-        match nyquist {
-            None => {
-                lo /= margin;
-                hi *= margin;
-            }
-            Some(wn) => {
-                lo = lo.min(wn) / margin.max(10.0);
-                hi = wn;
-            }
-        }
-        // Keep the grid finite for absurdly scaled blocks: at most 60 decades.
-        hi = hi.min(1e300);
-        lo = lo.max(hi * 1e-60);
-        let decades = (hi / lo).log10();
-        let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(2);
-        let mut grid: Vec<f64> = (0..=n)
-            .map(|i| lo * 10f64.powf(decades * i as f64 / n as f64))
-            .collect();
-        if let Some(wn) = nyquist {
-            if let Some(last) = grid.last_mut() {
-                *last = wn;
-            }
-        }
-        for (w, boundary) in chars {
-            if !boundary && w > lo && w < hi {
-                grid.push(w);
-            }
-        }
-        grid.sort_by(f64::total_cmp);
-        grid.dedup();
-        grid
-    }
-
     /// Zero-order-hold discretisation with sample time `dt` \[s\]: the exact sampled response of
     /// the continuous block to an input held constant over each sample,
     /// `G(z) = (1 - z^-1) Z{G(s) / s}`. Computed from the controllable canonical state space
@@ -641,173 +445,5 @@ impl Tf {
             &cp_phi.iter().map(|x| (d - 1.0) * x).collect::<Vec<_>>(),
         );
         Tf::discrete(&num, &cp_phi, dt)
-    }
-}
-
-/// Drop leading (highest-power) exact zeros, keeping at least one coefficient.
-fn trim(p: &[f64]) -> Vec<f64> {
-    match p.iter().position(|c| *c != 0.0) {
-        Some(i) => p[i..].to_vec(),
-        None => vec![0.0],
-    }
-}
-
-fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; a.len() + b.len() - 1];
-    for (i, x) in a.iter().enumerate() {
-        for (j, y) in b.iter().enumerate() {
-            out[i + j] += x * y;
-        }
-    }
-    out
-}
-
-/// Sum of two descending-power polynomials (aligned at the constant term).
-fn poly_add(a: &[f64], b: &[f64]) -> Vec<f64> {
-    let n = a.len().max(b.len());
-    let mut out = vec![0.0; n];
-    for (i, x) in a.iter().enumerate() {
-        out[n - a.len() + i] += x;
-    }
-    for (i, x) in b.iter().enumerate() {
-        out[n - b.len() + i] += x;
-    }
-    out
-}
-
-fn horner(p: &[f64], z: Complex<f64>) -> Complex<f64> {
-    p.iter().fold(Complex::new(0.0, 0.0), |acc, c| {
-        acc * z + Complex::new(*c, 0.0)
-    })
-}
-
-/// Monic real polynomial with the given roots (complex roots in conjugate pairs).
-fn poly_from_roots(roots: &[Complex<f64>]) -> Vec<f64> {
-    let mut c = vec![Complex::new(1.0, 0.0)];
-    for r in roots {
-        let mut next = vec![Complex::new(0.0, 0.0); c.len() + 1];
-        for (i, x) in c.iter().enumerate() {
-            next[i] += x;
-            next[i + 1] -= x * r;
-        }
-        c = next;
-    }
-    c.iter().map(|x| x.re).collect()
-}
-
-fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
-    let n = m.nrows();
-    match Schur::try_new(m.clone(), f64::EPSILON, 10_000 * n.max(1)) {
-        Some(s) => Ok(s.complex_eigenvalues().iter().copied().collect()),
-        None => Err(PassivityError::RootsDidNotConverge { degree: n }),
-    }
-}
-
-/// Roots of a descending-power polynomial (after trimming): exact zero roots split off first,
-/// the rest from the eigenvalues of the balanced companion matrix.
-fn roots(p: &[f64]) -> Result<Vec<Complex<f64>>> {
-    let p = trim(p);
-    let mut end = p.len();
-    while end > 1 && p[end - 1] == 0.0 {
-        end -= 1;
-    }
-    let mut out = vec![Complex::new(0.0, 0.0); p.len() - end];
-    let q = &p[..end];
-    let n = q.len() - 1;
-    if n == 0 {
-        return Ok(out);
-    }
-    if n == 1 {
-        out.push(Complex::new(-q[1] / q[0], 0.0));
-        return Ok(out);
-    }
-    let mut m = DMatrix::<f64>::zeros(n, n);
-    for j in 0..n {
-        m[(0, j)] = -q[j + 1] / q[0];
-    }
-    for i in 1..n {
-        m[(i, i - 1)] = 1.0;
-    }
-    if m.iter().any(|c| !c.is_finite()) {
-        return Err(PassivityError::RootsDidNotConverge { degree: n });
-    }
-    balance(&mut m);
-    out.extend(eigenvalues(&m)?);
-    Ok(out)
-}
-
-/// Diagonal similarity balancing by powers of 2 (Parlett and Reinsch), which keeps the
-/// eigenvalues and improves their accuracy for badly scaled companion matrices.
-fn balance(m: &mut DMatrix<f64>) {
-    let n = m.nrows();
-    for _ in 0..100 {
-        let mut converged = true;
-        for i in 0..n {
-            let mut c = 0.0;
-            let mut r = 0.0;
-            for j in 0..n {
-                if j != i {
-                    c += m[(j, i)].abs();
-                    r += m[(i, j)].abs();
-                }
-            }
-            if c == 0.0 || r == 0.0 {
-                continue;
-            }
-            let s = c + r;
-            let mut f = 1.0;
-            let mut c2 = c;
-            while c2 < r / 2.0 {
-                c2 *= 4.0;
-                f *= 2.0;
-            }
-            while c2 > r * 2.0 {
-                c2 /= 4.0;
-                f /= 2.0;
-            }
-            if (c * f + r / f) < 0.95 * s {
-                converged = false;
-                for j in 0..n {
-                    m[(i, j)] /= f;
-                    m[(j, i)] *= f;
-                }
-            }
-        }
-        if converged {
-            break;
-        }
-    }
-}
-
-/// Golden-section search of the minimum of `f` over `[a, b]` in `log w`. Returns `(w, f(w))`.
-fn golden_section_log(f: &impl Fn(f64) -> Option<f64>, a: f64, b: f64, tol: f64) -> (f64, f64) {
-    let g = |lw: f64| f(lw.exp()).unwrap_or(f64::INFINITY);
-    let inv_phi = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut lo, mut hi) = (a.ln(), b.ln());
-    let mut x1 = hi - inv_phi * (hi - lo);
-    let mut x2 = lo + inv_phi * (hi - lo);
-    let (mut f1, mut f2) = (g(x1), g(x2));
-    for _ in 0..200 {
-        if hi - lo <= tol {
-            break;
-        }
-        if f1 <= f2 {
-            hi = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = hi - inv_phi * (hi - lo);
-            f1 = g(x1);
-        } else {
-            lo = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = lo + inv_phi * (hi - lo);
-            f2 = g(x2);
-        }
-    }
-    if f1 <= f2 {
-        (x1.exp(), f1)
-    } else {
-        (x2.exp(), f2)
     }
 }
