@@ -20,7 +20,7 @@ use super::{
     stage::Stage,
     tip_sample::{Dmt, Meniscus, TipSampleForce},
 };
-use crate::integrate::Discretisation;
+use crate::integrate::{Discretisation, Etd2, StiffnessTable};
 use crate::scenario::{Scenario, StageLoad};
 use nalgebra::{Matrix4, SMatrix, Vector2, Vector4};
 
@@ -85,7 +85,7 @@ pub struct SlaveSide<L: TipSampleForce = Dmt> {
     n_fine: u32,
     n_coarse: u32,
     whole: Discretisation<4, 2>,
-    table: StiffnessTable,
+    table: StiffnessTable<4>,
     settings: Integration,
     max_penetration: f64,
 }
@@ -122,60 +122,6 @@ impl Integration {
             fine_zone: p.fine_zone_m,
             far_field: p.far_field_m,
         }
-    }
-}
-
-/// Lazily filled table of coarse-step discretisations, one per reference stiffness g_i.
-#[derive(Debug, Clone)]
-struct StiffnessTable {
-    a: Matrix4<f64>,
-    b: SMatrix<f64, 4, 2>,
-    h: f64,
-    spacing: f64,
-    /// Index offset: entry k holds g = (k - offset) * spacing.
-    offset: i64,
-    entries: Vec<Option<Box<Discretisation<4, 2>>>>,
-}
-
-/// Stiffness range covered by the table [N/m]; beyond it, steps are fine.
-const TABLE_RANGE_N_PER_M: f64 = 4000.0;
-
-impl StiffnessTable {
-    fn new(a: Matrix4<f64>, b: SMatrix<f64, 4, 2>, h: f64, spacing: f64) -> Self {
-        let offset = (TABLE_RANGE_N_PER_M / spacing).ceil() as i64;
-        Self {
-            a,
-            b,
-            h,
-            spacing,
-            offset,
-            entries: vec![None; (2 * offset + 1) as usize],
-        }
-    }
-
-    /// Index and stiffness of the entry nearest `g`, if inside the table.
-    #[inline]
-    fn index(&self, g: f64) -> Option<(usize, f64)> {
-        let k = (g / self.spacing).round();
-        if k.is_nan() || k.abs() > self.offset as f64 {
-            return None;
-        }
-        Some(((k as i64 + self.offset) as usize, k * self.spacing))
-    }
-
-    /// The discretisation for entry `i` with stiffness `g`: the linear part includes
-    /// F_e ~ g h = g (g0 - x_s - xi), i.e. A_g = A - g b_F (1, 0, 1, 0).
-    #[inline]
-    fn get(&mut self, i: usize, g: f64) -> &Discretisation<4, 2> {
-        let (a, b, h) = (self.a, self.b, self.h);
-        self.entries[i].get_or_insert_with(|| {
-            let mut ag = a;
-            for r in 0..4 {
-                ag[(r, 0)] -= g * b[(r, 1)];
-                ag[(r, 2)] -= g * b[(r, 1)];
-            }
-            Box::new(Discretisation::new(&ag, &b, h))
-        })
     }
 }
 
@@ -226,7 +172,14 @@ impl<L: TipSampleForce> SlaveSide<L> {
             n_fine,
             n_coarse,
             whole: Discretisation::new(&a, &b, t),
-            table: StiffnessTable::new(a, b, h_coarse, settings.stiffness_grid),
+            // F_e ~ g h = g (g0 - x_s - xi): the force couples to x_s and xi
+            table: StiffnessTable::new(
+                a,
+                b,
+                Vector4::new(1.0, 0.0, 1.0, 0.0),
+                h_coarse,
+                settings.stiffness_grid,
+            ),
             settings,
             max_penetration: f64::INFINITY,
         };
@@ -457,10 +410,7 @@ impl<L: TipSampleForce> SlaveSide<L> {
             let fm = self.meniscus.force();
             let q = |h: f64| self.law.force(h) + fm + g * (self.gap - h);
             let sep = |z: &Vector4<f64>| self.gap - z[0] - z[2];
-            let q0 = q(h0);
-            let pred = d.phi * z0 + d.gamma0.column(0) * u + d.gamma0.column(1) * q0;
-            let q1 = q(sep(&pred));
-            let z1 = pred + d.gamma1.column(1) * (q1 - q0);
+            let z1 = Etd2::new(d, u).step(&z0, q(h0), |p| q(sep(p)));
             let h1 = sep(&z1);
             let smooth = (h0 <= a0) == (h1 <= a0)
                 && !(h1 > a0 && h1 - a0 < self.settings.fine_zone)
@@ -492,8 +442,8 @@ impl<L: TipSampleForce> SlaveSide<L> {
         );
     }
 
-    /// `n` ETD2 steps with discretisation `d` under commanded position `u`, the tip force
-    /// fully explicit; updates the report's extremes, contact changes and step count.
+    /// `n` ETD2 steps ([`Etd2`]) with discretisation `d` under commanded position `u`, the tip
+    /// force fully explicit; updates the report's extremes, contact changes and step count.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn etd2(
@@ -507,17 +457,13 @@ impl<L: TipSampleForce> SlaveSide<L> {
         r: &mut SampleReport,
     ) {
         let a0 = law.contact_separation();
-        let c: Vector4<f64> = d.gamma0.column(0) * u;
-        let g0f: Vector4<f64> = d.gamma0.column(1).into();
-        let g1f: Vector4<f64> = d.gamma1.column(1).into();
+        let step = Etd2::new(d, u);
         let sep = |z: &Vector4<f64>| gap - z[0] - z[2];
         let mut h = sep(z);
         let mut f0 = law.force(h) + meniscus.force();
         let mut contact = h <= a0;
         for _ in 0..n {
-            let pred = d.phi * *z + c + g0f * f0;
-            let f1 = law.force(sep(&pred)) + meniscus.force();
-            *z = pred + g1f * (f1 - f0);
+            *z = step.step(z, f0, |p| law.force(sep(p)) + meniscus.force());
             h = sep(z);
             if meniscus.enabled() {
                 meniscus.update(h);

@@ -1,21 +1,10 @@
-//! Integration of the continuous-time blocks between samples: the one place where it lives.
-//!
-//! The continuous side is linear except for the tip-sample force. Its linear part
-//! `z' = A z + B u` is propagated exactly over a step `h` with an input that is affine in time
-//! (first-order hold), using the matrix exponential of an augmented matrix (Van Loan 1978):
+//! Exact discretisation of the linear part `z' = A z + B u` for inputs affine in time
+//! (first-order hold), from the exponential of the augmented matrix (Van Loan 1978):
 //!
 //! ```text
 //! exp([[A, B, 0], [0, 0, I/h], [0, 0, 0]] h) = [[Phi, Gamma0, Gamma1], ...]
 //! z(h) = Phi z(0) + Gamma0 u(0) + Gamma1 (u(h) - u(0))
 //! ```
-//!
-//! The tip force enters as one of the inputs; the exponential time-differencing scheme ETD2
-//! (Cox & Matthews 2002, predictor-corrector form) treats it as affine over each sub-step:
-//! predictor with the force at the start, corrector with the change of force to the predicted
-//! end. The scheme is exact for the linear part (the 150 kHz cantilever and 5.5 kHz stage ring
-//! without numerical damping) and second order in the force. The convergence study that fixed
-//! the default sub-step is in `docs/model.md`. A classical RK4 is provided as a reference for
-//! tests.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 
@@ -81,20 +70,6 @@ impl<const N: usize, const M: usize> Discretisation<N, M> {
     }
 }
 
-/// One classical fourth-order Runge-Kutta step of `z' = f(t, z)`.
-pub fn rk4_step<const N: usize>(
-    f: &impl Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
-    t: f64,
-    z: &SVector<f64, N>,
-    h: f64,
-) -> SVector<f64, N> {
-    let k1 = f(t, z);
-    let k2 = f(t + 0.5 * h, &(z + k1 * (0.5 * h)));
-    let k3 = f(t + 0.5 * h, &(z + k2 * (0.5 * h)));
-    let k4 = f(t + h, &(z + k3 * h));
-    z + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,20 +111,5 @@ mod tests {
         let z = d.step(&Vector1::new(0.0), &Vector1::new(0.0), &Vector1::new(1.0));
         let exact = (tau * h - tau * tau * (1.0 - e)) / h;
         assert_relative_eq!(z[0], exact, max_relative = 1e-12);
-    }
-
-    #[test]
-    fn rk4_is_fourth_order() {
-        let f = |_t: f64, z: &SVector<f64, 1>| SVector::<f64, 1>::new(-z[0]);
-        let err = |n: usize| {
-            let h = 1.0 / n as f64;
-            let mut z = SVector::<f64, 1>::new(1.0);
-            for k in 0..n {
-                z = rk4_step(&f, k as f64 * h, &z, h);
-            }
-            (z[0] - (-1.0f64).exp()).abs()
-        };
-        let order = (err(10) / err(20)).log2();
-        assert!((order - 4.0).abs() < 0.2, "order {order}");
     }
 }
