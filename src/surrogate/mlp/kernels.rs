@@ -1,0 +1,428 @@
+//! The numeric kernels: `tansig`, the general forward and backward passes (any depth), the
+//! packed single-hidden-layer pass, and the batched evaluation of the trainer.
+//!
+//! Every kernel fixes its summation order ([`LANES`] partial sums, added up pairwise), so the
+//! general path, the packed path and the batch give the same bits. The hot entry points are
+//! compiled several times by [`multiversion`] (AVX-512F, AVX2, and the portable baseline) and
+//! dispatched on the CPU's features at run time. No build uses FMA and Rust does not contract
+//! `a * b + c`, so every build rounds every operation as the portable code does: the builds
+//! differ in speed only, never in the bits.
+
+use multiversion::multiversion;
+
+use super::layout::{LANES, Layout, pack};
+use super::{MAX_HIDDEN_NEURONS, MAX_INPUTS};
+use crate::surrogate::norm::{MinMaxScaler, Normaliser};
+
+/// MATLAB's `tansig`, `2 / (1 + exp(-2 n)) - 1`, which is `tanh(n)`.
+///
+/// Written without branches or library calls so that the loops over neurons vectorise: it
+/// is `(1 - e) / (1 + e)` with `e = exp(-2 |n|)` from a degree-13 Taylor polynomial after
+/// reduction by powers of 2, summed by Estrin's scheme. Absolute error is below 4e-16 on the
+/// whole line (relative error near 0 is larger, which does not matter to a sum of activations). `tansig(NaN)` is NaN.
+#[inline(always)]
+pub fn tansig(n: f64) -> f64 {
+    // Round-to-nearest magic: 1.5 * 2^52.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let a = n.abs();
+    // tanh(20) rounds to 1; clamping keeps 2^k normal (NaN passes through the comparison).
+    let a = if a > 20.0 { 20.0 } else { a };
+    let y = -2.0 * a;
+    let s = y * std::f64::consts::LOG2_E + MAGIC;
+    let k = s - MAGIC;
+    let r = (y - k * LN2_HI) - k * LN2_LO;
+    // exp(r), |r| <= ln2 / 2: Taylor polynomial of degree 13 (truncation < 5e-18), summed by
+    // Estrin's scheme (a shallow dependency tree rather than Horner's chain).
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let q0 = 1.0 + r;
+    let q1 = 1.0 / 2.0 + r * (1.0 / 6.0);
+    let q2 = 1.0 / 24.0 + r * (1.0 / 120.0);
+    let q3 = 1.0 / 720.0 + r * (1.0 / 5_040.0);
+    let q4 = 1.0 / 40_320.0 + r * (1.0 / 362_880.0);
+    let q5 = 1.0 / 3_628_800.0 + r * (1.0 / 39_916_800.0);
+    let q6 = 1.0 / 479_001_600.0 + r * (1.0 / 6_227_020_800.0);
+    let s0 = q0 + r2 * q1;
+    let s1 = q2 + r2 * q3;
+    let s2 = q4 + r2 * q5;
+    let t0 = s0 + r4 * s1;
+    let t1 = s2 + r4 * q6;
+    let p = t0 + r8 * t1;
+    // 2^k from the low bits of s (k in [-58, 0]).
+    let two_k = f64::from_bits(s.to_bits().wrapping_add(1023) << 52);
+    let e = p * two_k;
+    ((1.0 - e) / (1.0 + e)).copysign(n)
+}
+
+/// Dot product with a fixed summation order: `LANES` partial sums (element `j` goes to
+/// partial sum `j % LANES`), added up in index order. The single-layer fast path sums the
+/// same way, so every evaluation path gives the same bits.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    let mut ca = a.chunks_exact(LANES);
+    let mut cb = b.chunks_exact(LANES);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    for (k, (x, y)) in ca.remainder().iter().zip(cb.remainder()).enumerate() {
+        acc[k] += x * y;
+    }
+    reduce(&acc)
+}
+
+#[inline(always)]
+fn reduce(acc: &[f64; LANES]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// Stack memory for the general forward and backward passes.
+pub(crate) struct Workspace {
+    pub(super) acts: [f64; MAX_HIDDEN_NEURONS],
+    delta: [f64; MAX_HIDDEN_NEURONS],
+    delta_prev: [f64; MAX_HIDDEN_NEURONS],
+}
+
+impl Workspace {
+    pub(crate) fn new() -> Self {
+        Self {
+            acts: [0.0; MAX_HIDDEN_NEURONS],
+            delta: [0.0; MAX_HIDDEN_NEURONS],
+            delta_prev: [0.0; MAX_HIDDEN_NEURONS],
+        }
+    }
+}
+
+/// Forward pass in normalised units; the hidden activations are left in `acts`, layer after
+/// layer. Returns the normalised output.
+#[inline(always)]
+pub(super) fn forward(layout: &Layout, params: &[f64], u: &[f64], acts: &mut [f64]) -> f64 {
+    let mut start = 0; // start of the previous layer's activations in `acts`
+    let mut a_off = 0;
+    let mut fan_in = layout.n_inputs;
+    for (l, &w) in layout.hidden.iter().enumerate() {
+        let p = layout.offsets[l];
+        let weights = &params[p..p + w * fan_in];
+        let bias = &params[p + w * fan_in..p + w * fan_in + w];
+        let (done, rest) = acts.split_at_mut(a_off);
+        let input: &[f64] = if l == 0 { u } else { &done[start..] };
+        let cur = &mut rest[..w];
+        cur.copy_from_slice(bias);
+        for (i, &x) in input.iter().enumerate() {
+            for (c, &wt) in cur.iter_mut().zip(&weights[i * w..(i + 1) * w]) {
+                *c += wt * x;
+            }
+        }
+        for c in cur.iter_mut() {
+            *c = tansig(*c);
+        }
+        start = a_off;
+        a_off += w;
+        fan_in = w;
+    }
+    let p = layout.output_offset();
+    params[p + fan_in] + dot(&params[p..p + fan_in], &acts[start..a_off])
+}
+
+/// Backward pass after [`forward`]: if `grad` is given, fills it with d out / d params; if
+/// `input_grad` is given, fills it with d out / d u (normalised units).
+#[inline(always)]
+pub(super) fn backward(
+    layout: &Layout,
+    params: &[f64],
+    u: &[f64],
+    ws: &mut Workspace,
+    mut grad: Option<&mut [f64]>,
+    input_grad: Option<&mut [f64]>,
+) {
+    let n_layers = layout.hidden.len();
+    let total: usize = layout.hidden.iter().sum();
+    let last_w = layout.hidden[n_layers - 1];
+    let last_start = total - last_w;
+    let po = layout.output_offset();
+    if let Some(g) = grad.as_deref_mut() {
+        g[po..po + last_w].copy_from_slice(&ws.acts[last_start..total]);
+        g[po + last_w] = 1.0;
+    }
+    let Workspace {
+        acts,
+        delta,
+        delta_prev,
+    } = ws;
+    let (mut delta, mut delta_prev) = (delta, delta_prev);
+    for j in 0..last_w {
+        let a = acts[last_start + j];
+        delta[j] = params[po + j] * (1.0 - a * a);
+    }
+    let mut end = total;
+    for l in (0..n_layers).rev() {
+        let w = layout.hidden[l];
+        let start = end - w;
+        let fan_in = if l == 0 {
+            layout.n_inputs
+        } else {
+            layout.hidden[l - 1]
+        };
+        let p = layout.offsets[l];
+        let input: &[f64] = if l == 0 {
+            u
+        } else {
+            &acts[start - fan_in..start]
+        };
+        let d = &delta[..w];
+        if let Some(g) = grad.as_deref_mut() {
+            for (i, &x) in input.iter().enumerate() {
+                for (gij, &dj) in g[p + i * w..p + (i + 1) * w].iter_mut().zip(d) {
+                    *gij = dj * x;
+                }
+            }
+            g[p + w * fan_in..p + w * fan_in + w].copy_from_slice(d);
+        }
+        if l > 0 {
+            for (i, &x) in input.iter().enumerate() {
+                delta_prev[i] = dot(&params[p + i * w..p + (i + 1) * w], d) * (1.0 - x * x);
+            }
+            std::mem::swap(&mut delta, &mut delta_prev);
+        } else if let Some(ig) = input_grad {
+            for (i, gi) in ig.iter_mut().enumerate() {
+                *gi = dot(&params[p + i * w..p + (i + 1) * w], d);
+            }
+            return;
+        }
+        end = start;
+    }
+}
+
+/// One hidden layer from packed parameters (see [`pack`]), neurons `LANES` at a time,
+/// in normalised units; `n <= N` inputs in `u`. Returns the output and, if `IN_GRAD`,
+/// d out / d u; fills `param_grad` (flat parameter layout, `h` hidden neurons) if given.
+/// Same operations in the same order as [`forward`] and [`backward`], so the results are
+/// bitwise equal to the general path (padding neurons only add exact zeros).
+#[inline(always)]
+fn packed_pass<const IN_GRAD: bool, const N: usize>(
+    packed: &[f64],
+    n: usize,
+    u: &[f64; N],
+    mut param_grad: Option<(&mut [f64], usize)>,
+) -> (f64, [f64; N]) {
+    let stride = (n + 2) * LANES;
+    let (blocks, b_out) = packed.split_at(packed.len() - 1);
+    let mut acc = [0.0; LANES];
+    let mut gacc = [[0.0; LANES]; N];
+    for (b, blk) in blocks.chunks_exact(stride).enumerate() {
+        let (w_in, rest) = blk.split_at(n * LANES);
+        let (bias, w_out) = rest.split_at(LANES);
+        let mut a = [0.0; LANES];
+        a.copy_from_slice(bias);
+        for (wi, &ui) in w_in.chunks_exact(LANES).zip(&u[..n]) {
+            for k in 0..LANES {
+                a[k] += wi[k] * ui;
+            }
+        }
+        for ak in a.iter_mut() {
+            *ak = tansig(*ak);
+        }
+        for k in 0..LANES {
+            acc[k] += w_out[k] * a[k];
+        }
+        if IN_GRAD || param_grad.is_some() {
+            let mut d = [0.0; LANES];
+            for k in 0..LANES {
+                d[k] = w_out[k] * (1.0 - a[k] * a[k]);
+            }
+            if IN_GRAD {
+                for (gi, wi) in gacc[..n].iter_mut().zip(w_in.chunks_exact(LANES)) {
+                    for k in 0..LANES {
+                        gi[k] += wi[k] * d[k];
+                    }
+                }
+            }
+            if let Some((g, h)) = param_grad.as_mut() {
+                let h = *h;
+                let j0 = b * LANES;
+                let len = LANES.min(h - j0);
+                for (i, &ui) in u[..n].iter().enumerate() {
+                    for (gk, dk) in g[i * h + j0..i * h + j0 + len].iter_mut().zip(&d) {
+                        *gk = dk * ui;
+                    }
+                }
+                g[n * h + j0..n * h + j0 + len].copy_from_slice(&d[..len]);
+                g[n * h + h + j0..n * h + h + j0 + len].copy_from_slice(&a[..len]);
+            }
+        }
+    }
+    if let Some((g, h)) = param_grad {
+        g[n * h + 2 * h] = 1.0;
+    }
+    let mut grad = [0.0; N];
+    if IN_GRAD {
+        for (g, ga) in grad.iter_mut().zip(&gacc) {
+            *g = reduce(ga);
+        }
+    }
+    (b_out[0] + reduce(&acc), grad)
+}
+
+/// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row
+/// into `out`); with `jacobian`, also the rows of d out / d params (row-major). This is the
+/// trainer's inner loop: [`batch_portable`] built for AVX-512F or AVX2 when the CPU has it,
+/// picked once per call (same bits in every build, module doc).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+pub(crate) fn batch(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    batch_portable(layout, params, inputs, out, jacobian);
+}
+
+/// [`batch`] in the portable build.
+#[inline(always)]
+pub(super) fn batch_portable(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    let n = layout.n_inputs;
+    if layout.hidden.len() == 1 {
+        let packed = pack(layout, params);
+        match n {
+            1 => batch_packed::<1>(layout, &packed, inputs, out, jacobian),
+            2 => batch_packed::<2>(layout, &packed, inputs, out, jacobian),
+            _ => batch_packed::<MAX_INPUTS>(layout, &packed, inputs, out, jacobian),
+        }
+        return;
+    }
+    let mut ws = Workspace::new();
+    match jacobian {
+        Some(jac) => {
+            for ((o, u), g) in out
+                .iter_mut()
+                .zip(inputs.chunks_exact(n))
+                .zip(jac.chunks_exact_mut(layout.n_params()))
+            {
+                *o = forward(layout, params, u, &mut ws.acts);
+                backward(layout, params, u, &mut ws, Some(g), None);
+            }
+        }
+        None => {
+            for (o, u) in out.iter_mut().zip(inputs.chunks_exact(n)) {
+                *o = forward(layout, params, u, &mut ws.acts);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn batch_packed<const N: usize>(
+    layout: &Layout,
+    packed: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    jacobian: Option<&mut [f64]>,
+) {
+    let n = layout.n_inputs;
+    let h = layout.hidden[0];
+    let row = |x: &[f64]| {
+        let mut u = [0.0; N];
+        u[..n].copy_from_slice(x);
+        u
+    };
+    match jacobian {
+        Some(jac) => {
+            for ((o, x), g) in out
+                .iter_mut()
+                .zip(inputs.chunks_exact(n))
+                .zip(jac.chunks_exact_mut(layout.n_params()))
+            {
+                *o = packed_pass::<false, N>(packed, n, &row(x), Some((g, h))).0;
+            }
+        }
+        None => {
+            for (o, x) in out.iter_mut().zip(inputs.chunks_exact(n)) {
+                *o = packed_pass::<false, N>(packed, n, &row(x), None).0;
+            }
+        }
+    }
+}
+
+/// psi(x) of a single-hidden-layer network without the gradient: [`single_layer`] built for
+/// AVX-512F or AVX2 when the CPU has it (same bits in every build, module doc).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+#[inline]
+pub(super) fn single_layer_value<const N: usize>(
+    packed: &[f64],
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> f64 {
+    single_layer::<false, N>(packed, input_norm, output_norm, x).0
+}
+
+/// psi(x) and d psi / dx of a single-hidden-layer network: [`single_layer`] built for AVX2 when
+/// the CPU has it. Not for AVX-512F: with the gradient, that build measured slower than AVX2.
+#[multiversion(targets("x86_64+avx2"))]
+#[inline]
+pub(super) fn single_layer_gradient<const N: usize>(
+    packed: &[f64],
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, [f64; N]) {
+    single_layer::<true, N>(packed, input_norm, output_norm, x)
+}
+
+/// One hidden layer in physical units: normalises the input, runs [`packed_pass`] on the
+/// packed parameters, maps the output and (if `GRAD`) the input gradient back, for `N` inputs
+/// (`N == MAX_INPUTS` serves any count up to it). The portable build of the two above.
+#[inline(always)]
+pub(super) fn single_layer<const GRAD: bool, const N: usize>(
+    packed: &[f64],
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, [f64; N]) {
+    let n = if N < MAX_INPUTS { N } else { x.len() };
+    let mut u = [0.0; N];
+    for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
+        *ui = c.forward(xi);
+    }
+    let (y, g) = packed_pass::<GRAD, N>(packed, n, &u, None);
+    let mut grad = [0.0; N];
+    if GRAD {
+        let out_slope = output_norm.inverse_slope();
+        for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
+            *gp = gn * (out_slope * c.forward_slope());
+        }
+    }
+    (output_norm.inverse(y), grad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tansig_matches_tanh() {
+        let mut worst: f64 = 0.0;
+        let mut x = -25.0;
+        while x < 25.0 {
+            worst = worst.max((tansig(x) - x.tanh()).abs());
+            x += 0.001_37;
+        }
+        assert!(worst < 4e-16, "worst abs error {worst}");
+        assert_eq!(tansig(0.0), 0.0);
+        assert_eq!(tansig(1e300), 1.0);
+        assert_eq!(tansig(-f64::INFINITY), -1.0);
+        assert!(tansig(f64::NAN).is_nan());
+    }
+}
