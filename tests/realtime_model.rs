@@ -23,7 +23,8 @@ use std::sync::atomic::AtomicBool;
 fn engine_with_a_network_gives_the_offline_forces() {
     // a small network, quickly trained (its quality does not matter here: the claim is that
     // both paths compute the same thing)
-    let base = Scenario::load(None, &["velocity.method=high-gain-observer".into()]).unwrap();
+    let mut base = Scenario::default();
+    base.velocity.method = nanotele_core::control::velocity::VelocityMethod::HighGainObserver;
     let mut c = collect::collect(&base, 3, 5).unwrap();
     let dir = tmp("rtmodel");
     collect::write(&dir, &mut c).unwrap();

@@ -46,7 +46,8 @@ fn default_run_3_s() -> usize {
 /// The whole default run with adaptive damping (the stability machinery on every sample).
 #[divan::bench(sample_count = 20)]
 fn default_run_3_s_adaptive() -> usize {
-    let s = Scenario::load(None, &["damping.mode=adaptive".into()]).unwrap();
+    let mut s = Scenario::default();
+    s.damping.mode = nanotele_core::control::damping::DampingMode::Adaptive;
     run_indentation(&s).rows.len()
 }
 

@@ -5,7 +5,10 @@ use nanotele_core::sim::run_indentation;
 use nanotele_core::sim::task::Phase;
 
 fn scenario(e: f64) -> Scenario {
-    Scenario::load(None, &[format!("tip_sample.youngs_modulus_pa={e:e}")]).unwrap()
+    let mut s = Scenario::default();
+    s.tip_sample.youngs_modulus_pa = e;
+    s.validate().unwrap();
+    s
 }
 
 #[test]
@@ -121,7 +124,9 @@ fn any_rate_up_to_10_khz_works() {
 #[test]
 fn meniscus_adds_adhesion_on_retraction() {
     let base = run_indentation(&Scenario::default()).summary;
-    let s = Scenario::load(None, &["tip_sample.surface_energy_j_per_m2=0.02".into()]).unwrap();
+    let mut s = Scenario::default();
+    s.tip_sample.surface_energy_j_per_m2 = 0.02;
+    s.validate().unwrap();
     let wet = run_indentation(&s).summary;
     assert!(wet.complete);
     // 4 pi R gamma = 5.0 nN more attraction at pull-off

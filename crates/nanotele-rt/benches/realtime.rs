@@ -66,7 +66,9 @@ fn safety_step(bencher: divan::Bencher) {
 
 /// An engine at `rate` [Hz] whose driver has walked the device to `x_target` [m] and held it.
 fn engine_at(rate: f64, x_target: f64) -> (Engine<AfmEnvironment>, u64, f64) {
-    let s = Scenario::load(None, &[format!("sampling.rate_hz={rate:?}")]).unwrap();
+    let mut s = Scenario::default();
+    s.sampling.rate_hz = rate;
+    s.validate().unwrap();
     let mut e = Engine::new(&s, AfmEnvironment::new(&s));
     let n = (2.0 * rate) as u64;
     let mut x = 0.0;

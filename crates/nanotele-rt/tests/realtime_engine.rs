@@ -399,7 +399,8 @@ fn silence_ramps_the_force_to_zero_within_the_watchdog_and_faults() {
 
 #[test]
 fn a_stop_request_ramps_down_and_ends_cleanly() {
-    let s = Scenario::load(None, &["realtime.spin_s=0".into()]).unwrap();
+    let mut s = Scenario::default();
+    s.realtime.spin_s = 0.0;
     let off = nanotele_core::sim::run(&s).unwrap();
     let clock = Rc::new(MockClock::at(0));
     let mut t = MemoryTransport::new(clock.clone());
@@ -438,7 +439,8 @@ fn a_stop_request_ramps_down_and_ends_cleanly() {
 
 #[test]
 fn no_driver_times_out() {
-    let s = Scenario::load(None, &["realtime.connect_timeout_s=0.3".into()]).unwrap();
+    let mut s = Scenario::default();
+    s.realtime.connect_timeout_s = 0.3;
     let clock = Rc::new(MockClock::at(0));
     let mut t = MemoryTransport::new(clock.clone());
     let mut engine = Engine::new(&s, AfmEnvironment::new(&s));
