@@ -38,6 +38,29 @@ pub enum ScenarioError {
     },
 }
 
+/// Damping mode of the local controller (`control::damping`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum DampingMode {
+    /// No injected damping.
+    None,
+    /// Constant injected damping.
+    Fixed,
+    /// Adaptive damping from Miller's alpha at every sample.
+    Adaptive,
+}
+
+/// Which velocity estimate the loop uses (`control::velocity`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityMethod {
+    /// v_k = (x_k - x_{k-1}) / T.
+    BackwardDifference,
+    /// The two-state high-gain observer (`control::velocity` module doc), with the
+    /// `[velocity] observer_*` parameters.
+    HighGainObserver,
+}
+
 /// AFM cantilever, eq. 1: m_c xi'' + b_c xi' + k_c xi = -F_e.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -442,7 +465,7 @@ impl Default for CurveParams {
 #[serde(deny_unknown_fields, default)]
 pub struct DampingParams {
     /// none | fixed | adaptive. Our default none (the paper's loop without the controller).
-    pub mode: crate::control::damping::DampingMode,
+    pub mode: DampingMode,
     /// Injected damping in `fixed` mode [N s/m]. Our default 0.1 N s/m (above the largest
     /// alpha of the default task, about 0.08 N s/m).
     pub fixed_n_s_per_m: f64,
@@ -468,7 +491,7 @@ pub struct DampingParams {
 impl Default for DampingParams {
     fn default() -> Self {
         Self {
-            mode: crate::control::damping::DampingMode::None,
+            mode: DampingMode::None,
             fixed_n_s_per_m: 0.1,
             margin_fraction: 0.1,
             max_n_s_per_m: 5.0,
@@ -508,13 +531,24 @@ impl Default for CouplingParams {
 pub struct VelocityParams {
     /// backward-difference | high-gain-observer. Our default backward-difference (the classic
     /// haptic estimate, and the one Miller's wall analysis assumes).
-    pub method: crate::control::velocity::VelocityMethod,
+    pub method: VelocityMethod,
     /// High-gain observer gain eps [s] (poles: roots of eps^2 s^2 + alpha1 eps s + alpha2).
     /// Paper gives none ("a high-gain observer", section 5). Our default 1.5 ms for the 1 kHz
     /// loop and the 10 um encoder: quantisation noise against lag (docs/model.md).
+    ///
+    /// Why 1.5 ms at T = 1 ms with a 10 um encoder: the quantisation error (variance
+    /// q^2 / 12, white up to pi / T) reaches the velocity estimate with a variance of about
+    /// q^2 T / (48 eps^3) (integral of `w^2 / (1 + eps^2 w^2)^2`), 0.8 mm/s RMS at
+    /// eps = 1.5 ms against q / (T sqrt 6) = 4 mm/s for the backward difference, while the
+    /// lag error 2 eps a is 3 mm/s at the 1 m/s^2 accelerations of the snap-in and pull-off.
+    /// On the default run (10 GPa) the RMS error against the true velocity is smallest at
+    /// 1.5 ms (0.75 mm/s; 0.95 at 1 ms, 0.80 at 2 ms, 1.09 at 3 ms); on the 1 GPa run, whose
+    /// transitions are sharper, at 1 ms (1.09 mm/s; 1.30 at 1.5 ms). The discrete poles
+    /// e^{-T/eps} = 0.51 are well inside the unit circle, and the bandwidth 1/eps is a fifth
+    /// of the Nyquist frequency pi / T.
     pub observer_epsilon_s: f64,
     /// High-gain observer alpha1 [-]. Our default 2 (Khalil's usual gains; with alpha2 = 1 a
-    /// double pole at -1/eps).
+    /// double pole at -1/eps, -667 rad/s or 106 Hz at the default eps).
     pub observer_alpha1: f64,
     /// High-gain observer alpha2 [-]. Our default 1.
     pub observer_alpha2: f64,
@@ -522,12 +556,11 @@ pub struct VelocityParams {
 
 impl Default for VelocityParams {
     fn default() -> Self {
-        let o = crate::control::velocity::HighGainObserverParams::default();
         Self {
-            method: crate::control::velocity::VelocityMethod::BackwardDifference,
-            observer_epsilon_s: o.epsilon_s,
-            observer_alpha1: o.alpha1,
-            observer_alpha2: o.alpha2,
+            method: VelocityMethod::BackwardDifference,
+            observer_epsilon_s: 1.5e-3,
+            observer_alpha1: 2.0,
+            observer_alpha2: 1.0,
         }
     }
 }

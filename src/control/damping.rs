@@ -8,19 +8,8 @@
 //!   that where damping is injected the total dissipation is (1 + margin_fraction) alpha_k.
 
 use crate::passivity::miller::injected_damping;
-use serde::{Deserialize, Serialize};
 
-/// Damping mode of the local controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum DampingMode {
-    /// No injected damping.
-    None,
-    /// Constant injected damping.
-    Fixed,
-    /// Adaptive damping from Miller's alpha at every sample.
-    Adaptive,
-}
+pub use crate::scenario::DampingMode;
 
 /// The local controller.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -30,23 +30,14 @@
 //! zero-order hold would add a lag of T/2, i.e. an error a T / 2 at constant acceleration).
 //!
 //! **Default eps = 1.5 ms** for the 1 kHz loop and the 10 um encoder: see
-//! [`HighGainObserverParams::default`] and `docs/model.md` ("Learning the environment").
+//! [`VelocityParams::observer_epsilon_s`] and `docs/model.md` ("Learning the environment").
 
 use crate::integrate::Discretisation;
 use crate::scenario::VelocityParams;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-/// Which velocity estimate the loop uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum VelocityMethod {
-    /// v_k = (x_k - x_{k-1}) / T.
-    BackwardDifference,
-    /// The two-state high-gain observer (module doc), with the `[velocity] observer_*`
-    /// parameters.
-    HighGainObserver,
-}
+pub use crate::scenario::VelocityMethod;
 
 /// Parameters of the high-gain observer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -60,24 +51,10 @@ pub struct HighGainObserverParams {
 }
 
 impl Default for HighGainObserverParams {
-    /// eps = 1.5 ms, alpha1 = 2, alpha2 = 1 (double pole at -667 rad/s, 106 Hz).
-    ///
-    /// Why 1.5 ms at T = 1 ms with a 10 um encoder: the quantisation error (variance q^2 / 12,
-    /// white up to pi / T) reaches the velocity estimate with a variance of about
-    /// q^2 T / (48 eps^3) (integral of `w^2 / (1 + eps^2 w^2)^2`), 0.8 mm/s RMS at
-    /// eps = 1.5 ms against q / (T sqrt 6) = 4 mm/s for the backward difference, while the lag
-    /// error 2 eps a is 3 mm/s at the 1 m/s^2 accelerations of the snap-in and pull-off. On the
-    /// default run (10 GPa) the RMS error against the true velocity is smallest at 1.5 ms
-    /// (0.75 mm/s; 0.95 at 1 ms, 0.80 at 2 ms, 1.09 at 3 ms); on the 1 GPa run, whose
-    /// transitions are sharper, at 1 ms (1.09 mm/s; 1.30 at 1.5 ms). The discrete poles
-    /// e^{-T/eps} = 0.51 are well inside the unit circle, and the bandwidth 1/eps is a fifth of
-    /// the Nyquist frequency pi / T.
+    /// The `[velocity]` section's defaults: eps = 1.5 ms, alpha1 = 2, alpha2 = 1 (a double pole
+    /// at -667 rad/s, 106 Hz); why 1.5 ms: [`VelocityParams::observer_epsilon_s`].
     fn default() -> Self {
-        Self {
-            epsilon_s: 1.5e-3,
-            alpha1: 2.0,
-            alpha2: 1.0,
-        }
+        Self::from_section(&VelocityParams::default())
     }
 }
 
@@ -221,6 +198,14 @@ impl VelocityEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn observer_default_is_the_velocity_section_default() {
+        let o = HighGainObserverParams::default();
+        assert_eq!((o.epsilon_s, o.alpha1, o.alpha2), (1.5e-3, 2.0, 1.0));
+        let v = VelocityParams::default();
+        assert_eq!(HighGainObserverParams::from_section(&v), o);
+    }
 
     #[test]
     fn backward_difference_of_a_ramp_is_its_slope() {
