@@ -4,7 +4,13 @@
 //! section 5 list (read through `shared/docs/reading-notes.md`), or "our default" with a reason.
 //! Scenario files are TOML; unknown keys, wrong types and out-of-range values are errors that
 //! name the key, the value and what is allowed.
+//!
+//! Each section is written once, with `section!`: every field with its doc, its default and
+//! the values it allows, one beside the other. This is the bottom layer: it imports nothing
+//! from the rest of the crate, and the parameter types of its fields (such as [`DampingMode`]
+//! and [`VelocityMethod`]) are defined here and re-exported where they are used.
 
+use Range::{Any, AtLeast, Between, NonNegative, Positive};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -38,6 +44,73 @@ pub enum ScenarioError {
     },
 }
 
+/// One scenario section from one list: each field with its doc (unit and source), its default
+/// and, optionally, the values it allows.
+///
+/// ```text
+/// section! {
+///     /// Section doc.
+///     #[derive(Copy)]
+///     pub struct NameParams |this, scenario| {
+///         /// Field doc [unit]. Source: default.
+///         pub field_si: f64 = 1.0, allowed Positive;
+///         pub other_si: f64 = 2.0, allowed Between(this.field_si, 10.0);
+///         pub flag: bool = true;
+///     }
+/// }
+/// ```
+///
+/// It writes the struct (`Debug, Clone, PartialEq`, serde with every key optional and unknown
+/// keys rejected), its `Default` from the listed defaults, and `check`, which tests the fields
+/// that name a rule in their order and names a failing one `section.field` from the field
+/// itself. A rule is an expression (a `Rule` for the field's type); rules that depend on other
+/// values name the section and the whole scenario between bars after the struct name, like a
+/// closure's parameters. Fields without a rule (switches and choices) are checked by their type.
+macro_rules! section {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident $(| $this:tt, $scenario:tt |)? {
+            $(
+                $(#[$field_meta:meta])*
+                pub $field:ident: $ty:ty = $default:expr $(, allowed $rule:expr)?;
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            $(
+                $(#[$field_meta])*
+                pub $field: $ty,
+            )*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self {
+                    $($field: $default,)*
+                }
+            }
+        }
+
+        impl $name {
+            /// Check every field that has a rule, naming it `{section}.{field}`.
+            fn check(&self, section: &str, scenario: &Scenario) -> Result<(), ScenarioError> {
+                $(
+                    let $this: &Self = self;
+                    let $scenario: &Scenario = scenario;
+                )?
+                let _ = (section, scenario); // for a section without rules
+                $($(
+                    check_rule(section, stringify!($field), &self.$field, $rule)?;
+                )?)*
+                Ok(())
+            }
+        }
+    };
+}
+
 /// Damping mode of the local controller (`control::damping`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -61,65 +134,44 @@ pub enum VelocityMethod {
     HighGainObserver,
 }
 
-/// AFM cantilever, eq. 1: m_c xi'' + b_c xi' + k_c xi = -F_e.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CantileverParams {
-    /// Effective mass m_c [kg]. Paper, section 5: 4.5e-11.
-    pub mass_kg: f64,
-    /// Stiffness k_c [N/m]. Paper, section 5: 40.
-    pub stiffness_n_per_m: f64,
-    /// Viscous damping b_c [N s/m]. Paper prints 1.4e3, read as the rate b_c/m_c = 1.4e3 1/s
-    /// (reading notes), so b_c = 6.3e-8 N s/m and Q ~ 673 at 150 kHz.
-    pub damping_n_s_per_m: f64,
-}
-
-impl Default for CantileverParams {
-    fn default() -> Self {
-        Self {
-            mass_kg: 4.5e-11,
-            stiffness_n_per_m: 40.0,
-            damping_n_s_per_m: 1.4e3 * 4.5e-11,
-        }
+section! {
+    /// AFM cantilever, eq. 1: m_c xi'' + b_c xi' + k_c xi = -F_e.
+    #[derive(Copy)]
+    pub struct CantileverParams {
+        /// Effective mass m_c [kg]. Paper, section 5: 4.5e-11.
+        pub mass_kg: f64 = 4.5e-11, allowed Positive;
+        /// Stiffness k_c [N/m]. Paper, section 5: 40.
+        pub stiffness_n_per_m: f64 = 40.0, allowed Positive;
+        /// Viscous damping b_c [N s/m]. Paper prints 1.4e3, read as the rate b_c/m_c = 1.4e3 1/s
+        /// (reading notes), so b_c = 6.3e-8 N s/m and Q ~ 673 at 150 kHz.
+        pub damping_n_s_per_m: f64 = 1.4e3 * 4.5e-11, allowed NonNegative;
     }
 }
 
-/// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) and an optional meniscus.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TipSampleParams {
-    /// Hamaker constant H [J]. Paper, section 5: 1e-19.
-    pub hamaker_j: f64,
-    /// Tip radius R [m]. Paper, section 5: 20 nm.
-    pub tip_radius_m: f64,
-    /// Intermolecular distance a0 [m] (contact begins at h = a0). Paper, section 5: 1 Angstrom.
-    pub intermolecular_distance_m: f64,
-    /// Sample Young's modulus E [Pa]. Paper, section 5: 10 GPa (also 1 GPa; notes read GPa).
-    pub youngs_modulus_pa: f64,
-    /// Sample Poisson ratio nu [-]. Paper, section 5: 0.2.
-    pub poisson_ratio: f64,
-    /// Tip-sample gap at rest g0 [m] (h = g0 - x_s - xi). Paper, section 5: 10 nm.
-    pub initial_gap_m: f64,
-    /// Solid-liquid surface energy gamma_sl [J/m^2] of the capillary meniscus; the meniscus
-    /// force is 4 pi R gamma_sl. Paper gives no value: our default 0 (meniscus off).
-    pub surface_energy_j_per_m2: f64,
-    /// Separation h [m] at which a formed meniscus breaks on retraction. Our default 2 nm:
-    /// a water neck of a few molecular layers (must exceed a0).
-    pub meniscus_rupture_m: f64,
-}
-
-impl Default for TipSampleParams {
-    fn default() -> Self {
-        Self {
-            hamaker_j: 1e-19,
-            tip_radius_m: 20e-9,
-            intermolecular_distance_m: 0.1e-9,
-            youngs_modulus_pa: 10e9,
-            poisson_ratio: 0.2,
-            initial_gap_m: 10e-9,
-            surface_energy_j_per_m2: 0.0,
-            meniscus_rupture_m: 2e-9,
-        }
+section! {
+    /// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) and an optional meniscus.
+    #[derive(Copy)]
+    pub struct TipSampleParams |t, _| {
+        /// Hamaker constant H [J]. Paper, section 5: 1e-19.
+        pub hamaker_j: f64 = 1e-19, allowed NonNegative;
+        /// Tip radius R [m]. Paper, section 5: 20 nm.
+        pub tip_radius_m: f64 = 20e-9, allowed Positive;
+        /// Intermolecular distance a0 [m] (contact begins at h = a0). Paper, section 5: 1 Angstrom.
+        pub intermolecular_distance_m: f64 = 0.1e-9, allowed Positive;
+        /// Sample Young's modulus E [Pa]. Paper, section 5: 10 GPa (also 1 GPa; notes read GPa).
+        pub youngs_modulus_pa: f64 = 10e9, allowed Positive;
+        /// Sample Poisson ratio nu [-]. Paper, section 5: 0.2.
+        pub poisson_ratio: f64 = 0.2, allowed Between(-1.0, 0.4999);
+        /// Tip-sample gap at rest g0 [m] (h = g0 - x_s - xi). Paper, section 5: 10 nm.
+        pub initial_gap_m: f64 = 10e-9, allowed Between(t.intermolecular_distance_m, 1e-6);
+        /// Solid-liquid surface energy gamma_sl [J/m^2] of the capillary meniscus; the meniscus
+        /// force is 4 pi R gamma_sl. Paper gives no value: our default 0 (meniscus off).
+        pub surface_energy_j_per_m2: f64 = 0.0, allowed Between(0.0, 1.0);
+        /// Separation h [m] at which a formed meniscus breaks on retraction. Our default 2 nm:
+        /// a water neck of a few molecular layers (must exceed a0). Checked also while the
+        /// meniscus is off.
+        pub meniscus_rupture_m: f64 = 2e-9,
+            allowed Between(t.intermolecular_distance_m * (1.0 + 1e-9), 1e-6);
     }
 }
 
@@ -133,158 +185,102 @@ pub enum StageLoad {
     CantileverReaction,
 }
 
-/// Piezo stage, eq. 3: x_s''/(2 pi f_p)^2 + x_s'/(2 pi f_p Q) + k_p x_s = tau_s - F_e.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct StageParams {
-    /// Resonance frequency f_p [Hz]. Paper, section 5: 450.
-    pub resonance_hz: f64,
-    /// Quality factor Q [-]. Paper, section 5: 20.
-    pub quality_factor: f64,
-    /// Stiffness k_p [N/m]. Paper, section 5: 1.
-    pub stiffness_n_per_m: f64,
-    /// Load felt by the stage. Reading notes: -F_e as printed is the default.
-    pub load: StageLoad,
-}
-
-impl Default for StageParams {
-    fn default() -> Self {
-        Self {
-            resonance_hz: 450.0,
-            quality_factor: 20.0,
-            stiffness_n_per_m: 1.0,
-            load: StageLoad::TipForce,
-        }
+section! {
+    /// Piezo stage, eq. 3: x_s''/(2 pi f_p)^2 + x_s'/(2 pi f_p Q) + k_p x_s = tau_s - F_e.
+    #[derive(Copy)]
+    pub struct StageParams {
+        /// Resonance frequency f_p [Hz]. Paper, section 5: 450.
+        pub resonance_hz: f64 = 450.0, allowed Positive;
+        /// Quality factor Q [-]. Paper, section 5: 20.
+        pub quality_factor: f64 = 20.0, allowed Positive;
+        /// Stiffness k_p [N/m]. Paper, section 5: 1.
+        pub stiffness_n_per_m: f64 = 1.0, allowed NonNegative;
+        /// Load felt by the stage. Reading notes: -F_e as printed is the default.
+        pub load: StageLoad = StageLoad::TipForce;
     }
 }
 
-/// Slave P controller (eq. 4) and the scaling factors (eq. 4 and 8).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SlaveControllerParams {
-    /// Proportional gain K [N/m]: tau_s = K (alpha_p x_m - x_s). Paper, section 5: 150.
-    pub gain_n_per_m: f64,
-}
-
-impl Default for SlaveControllerParams {
-    fn default() -> Self {
-        Self {
-            gain_n_per_m: 150.0,
-        }
+section! {
+    /// Slave P controller (eq. 4) and the scaling factors (eq. 4 and 8).
+    #[derive(Copy)]
+    pub struct SlaveControllerParams {
+        /// Proportional gain K [N/m]: tau_s = K (alpha_p x_m - x_s). Paper, section 5: 150.
+        pub gain_n_per_m: f64 = 150.0, allowed NonNegative;
     }
 }
 
-/// Position and force scaling (eq. 4 and 8).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ScalingParams {
-    /// Position scaling alpha_p [m/m]: slave command = alpha_p x_m. Paper, section 5: 0.6e-6.
-    pub position: f64,
-    /// Force scaling alpha_f [N/N]: tau_m = -alpha_f F_ct. Paper, section 5: 6e6.
-    pub force: f64,
-}
-
-impl Default for ScalingParams {
-    fn default() -> Self {
-        Self {
-            position: 0.6e-6,
-            force: 6e6,
-        }
+section! {
+    /// Position and force scaling (eq. 4 and 8).
+    #[derive(Copy)]
+    pub struct ScalingParams {
+        /// Position scaling alpha_p [m/m]: slave command = alpha_p x_m. Paper, section 5: 0.6e-6.
+        pub position: f64 = 0.6e-6, allowed Positive;
+        /// Force scaling alpha_f [N/N]: tau_m = -alpha_f F_ct. Paper, section 5: 6e6.
+        pub force: f64 = 6e6, allowed NonNegative;
     }
 }
 
-/// Force modification, eq. 6 (transparency) and eq. 7 (comfortable stiffness).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ForceModificationParams {
-    /// Apply eq. 6 (remove the cantilever's compliance). Paper: on.
-    pub transparency: bool,
-    /// Apply eq. 7 (map the surface stiffness into the comfortable range). Paper: on.
-    pub comfort_map: bool,
-    /// Penetration depth [m] at which the surface stiffness K_s is taken. Paper, section 5: 2.5 nm.
-    pub reference_penetration_m: f64,
-    /// Lowest comfortable stiffness k_min [N/m]. Paper, section 5: 40.
-    pub k_min_n_per_m: f64,
-    /// Highest comfortable stiffness k_max [N/m]. Paper, section 5: 200.
-    pub k_max_n_per_m: f64,
-    /// Smallest surface stiffness encountered k_e_min [N/m]. Paper, section 5: 2e-3.
-    pub k_e_min_n_per_m: f64,
-    /// Largest surface stiffness encountered k_e_max [N/m]. Paper, section 5: 2e3.
-    pub k_e_max_n_per_m: f64,
-}
-
-impl Default for ForceModificationParams {
-    fn default() -> Self {
-        Self {
-            transparency: true,
-            comfort_map: true,
-            reference_penetration_m: 2.5e-9,
-            k_min_n_per_m: 40.0,
-            k_max_n_per_m: 200.0,
-            k_e_min_n_per_m: 2e-3,
-            k_e_max_n_per_m: 2e3,
-        }
+section! {
+    /// Force modification, eq. 6 (transparency) and eq. 7 (comfortable stiffness).
+    #[derive(Copy)]
+    pub struct ForceModificationParams |m, _| {
+        /// Apply eq. 6 (remove the cantilever's compliance). Paper: on.
+        pub transparency: bool = true;
+        /// Apply eq. 7 (map the surface stiffness into the comfortable range). Paper: on.
+        pub comfort_map: bool = true;
+        /// Penetration depth [m] at which the surface stiffness K_s is taken. Paper, section 5:
+        /// 2.5 nm.
+        pub reference_penetration_m: f64 = 2.5e-9, allowed Positive;
+        /// Lowest comfortable stiffness k_min [N/m]. Paper, section 5: 40.
+        pub k_min_n_per_m: f64 = 40.0, allowed Positive;
+        /// Highest comfortable stiffness k_max [N/m]. Paper, section 5: 200.
+        pub k_max_n_per_m: f64 = 200.0, allowed AtLeast(m.k_min_n_per_m);
+        /// Smallest surface stiffness encountered k_e_min [N/m]. Paper, section 5: 2e-3.
+        pub k_e_min_n_per_m: f64 = 2e-3, allowed NonNegative;
+        /// Largest surface stiffness encountered k_e_max [N/m]. Paper, section 5: 2e3.
+        pub k_e_max_n_per_m: f64 = 2e3,
+            allowed AtLeast(m.k_e_min_n_per_m * (1.0 + 1e-12) + 1e-300);
     }
 }
 
-/// Haptic device (master), eq. 5: m_m x_m'' + b_m x_m' = tau_m + F_h, read through an encoder.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DeviceParams {
-    /// Moving mass m_m [kg]. Paper gives none. Our default 0.075 kg: the apparent tip mass of a
-    /// desktop impedance device (Phantom Premium 1.5 specification, < 75 g).
-    pub mass_kg: f64,
-    /// Viscous damping b_m [N s/m]. Paper gives none. Our default 0.01 N s/m, within the
-    /// 0.002-0.02 N s/m identified for desktop impedance devices (Colgate & Schenkel 1997;
-    /// Diolaiti et al. 2006).
-    pub damping_n_s_per_m: f64,
-    /// Encoder quantisation step [m]; 0 means an ideal sensor. Our default 10 um, the
-    /// translational resolution of a Force Dimension omega.x class device (< 0.01 mm).
-    pub encoder_step_m: f64,
-    /// Initial position x_m(0) [m]. Our default 0 (gap g0 at rest).
-    pub initial_position_m: f64,
-}
-
-impl Default for DeviceParams {
-    fn default() -> Self {
-        Self {
-            mass_kg: 0.075,
-            damping_n_s_per_m: 0.01,
-            encoder_step_m: 10e-6,
-            initial_position_m: 0.0,
-        }
+section! {
+    /// Haptic device (master), eq. 5: m_m x_m'' + b_m x_m' = tau_m + F_h, read through an encoder.
+    #[derive(Copy)]
+    pub struct DeviceParams {
+        /// Moving mass m_m [kg]. Paper gives none. Our default 0.075 kg: the apparent tip mass of
+        /// a desktop impedance device (Phantom Premium 1.5 specification, < 75 g).
+        pub mass_kg: f64 = 0.075, allowed Positive;
+        /// Viscous damping b_m [N s/m]. Paper gives none. Our default 0.01 N s/m, within the
+        /// 0.002-0.02 N s/m identified for desktop impedance devices (Colgate & Schenkel 1997;
+        /// Diolaiti et al. 2006).
+        pub damping_n_s_per_m: f64 = 0.01, allowed NonNegative;
+        /// Encoder quantisation step [m]; 0 means an ideal sensor. Our default 10 um, the
+        /// translational resolution of a Force Dimension omega.x class device (< 0.01 mm).
+        pub encoder_step_m: f64 = 10e-6, allowed Between(0.0, 1e-2);
+        /// Initial position x_m(0) [m]. Our default 0 (gap g0 at rest).
+        pub initial_position_m: f64 = 0.0, allowed Between(-1.0, 1.0);
     }
 }
 
-/// Passive human operator: the hand (mass m_h) grips the device and is pulled by a
-/// spring-damper (k_h, b_h) toward the intended hand trajectory x_d(t):
-/// F_h = k_h (x_d - x_m) + b_h (v_d - v_m) - m_h x_m''.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OperatorParams {
-    /// Hand mass m_h moving with the device [kg]. Paper gives none. Our default 0.2 kg: a
-    /// hand and forearm segment in a precision grip (Kuchenbecker, Park & Niemeyer 2003 report
-    /// 0.1-0.5 kg effective masses for wrist and hand grips).
-    pub mass_kg: f64,
-    /// Grip damping b_h [N s/m]. Our default 5 N s/m, inside the 2-20 N s/m reported for hand
-    /// and arm endpoint impedance at low co-contraction (Hogan 1989; Tsuji et al. 1995).
-    pub damping_n_s_per_m: f64,
-    /// Grip stiffness k_h [N/m]. Our default 200 N/m, at the low end of the 200-800 N/m
-    /// reported for relaxed hand and arm endpoint stiffness (Tsuji et al. 1995).
-    pub stiffness_n_per_m: f64,
-    /// Constant push the hand adds toward the sample [N]. Our default 0; with mass, damping
-    /// and stiffness 0 it replaces the operator by a constant force (Miller's wall analysis).
-    pub push_n: f64,
-}
-
-impl Default for OperatorParams {
-    fn default() -> Self {
-        Self {
-            mass_kg: 0.2,
-            damping_n_s_per_m: 5.0,
-            stiffness_n_per_m: 200.0,
-            push_n: 0.0,
-        }
+section! {
+    /// Passive human operator: the hand (mass m_h) grips the device and is pulled by a
+    /// spring-damper (k_h, b_h) toward the intended hand trajectory x_d(t):
+    /// F_h = k_h (x_d - x_m) + b_h (v_d - v_m) - m_h x_m''.
+    #[derive(Copy)]
+    pub struct OperatorParams {
+        /// Hand mass m_h moving with the device [kg]. Paper gives none. Our default 0.2 kg: a
+        /// hand and forearm segment in a precision grip (Kuchenbecker, Park & Niemeyer 2003
+        /// report 0.1-0.5 kg effective masses for wrist and hand grips).
+        pub mass_kg: f64 = 0.2, allowed NonNegative;
+        /// Grip damping b_h [N s/m]. Our default 5 N s/m, inside the 2-20 N s/m reported for
+        /// hand and arm endpoint impedance at low co-contraction (Hogan 1989; Tsuji et al. 1995).
+        pub damping_n_s_per_m: f64 = 5.0, allowed NonNegative;
+        /// Grip stiffness k_h [N/m]. Our default 200 N/m, at the low end of the 200-800 N/m
+        /// reported for relaxed hand and arm endpoint stiffness (Tsuji et al. 1995).
+        pub stiffness_n_per_m: f64 = 200.0, allowed NonNegative;
+        /// Constant push the hand adds toward the sample [N]. Our default 0; with mass, damping
+        /// and stiffness 0 it replaces the operator by a constant force (Miller's wall analysis).
+        pub push_n: f64 = 0.0, allowed Between(-100.0, 100.0);
     }
 }
 
@@ -298,90 +294,63 @@ pub enum TaskKind {
     Hold,
 }
 
-/// The indentation task performed by the operator (approach, indent, dwell, retract, hold).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TaskParams {
-    /// indentation | hold. Our default indentation (the paper's task).
-    pub kind: TaskKind,
-    /// Target penetration depth [m]; the operator stops indenting when the displayed depth
-    /// a0 - h reaches it (for a wall or a curve: the device position past the surface). Our
-    /// default 2.5 nm (the paper's K_s reference; it reports 2.7 nm).
-    pub target_depth_m: f64,
-    /// Intended hand speed toward the sample before contact [m/s]. Our default 25 mm/s, which
-    /// puts the snap-in near 0.6 s as in the paper's Fig. 11-13.
-    pub approach_speed_m_per_s: f64,
-    /// Intended hand speed while indenting [m/s]. Our default 25 mm/s (the approach speed).
-    pub indent_speed_m_per_s: f64,
-    /// Dwell at the target depth [s]. Our default 0.1 s.
-    pub dwell_s: f64,
-    /// Intended hand speed on retraction [m/s]. Our default 30 mm/s, which puts the pull-off
-    /// near 2.6 s as in the paper's Fig. 13.
-    pub retract_speed_m_per_s: f64,
-    /// How far behind the start the intent retracts to [m] (intent stops at
-    /// initial_position - retract_overshoot). Our default 0 (back to the start).
-    pub retract_overshoot_m: f64,
-    /// Total simulated time [s]. Our default 3 s (the paper's plots span about 3 s).
-    pub duration_s: f64,
-}
-
-impl Default for TaskParams {
-    fn default() -> Self {
-        Self {
-            kind: TaskKind::Indentation,
-            target_depth_m: 2.5e-9,
-            approach_speed_m_per_s: 0.025,
-            indent_speed_m_per_s: 0.025,
-            dwell_s: 0.1,
-            retract_speed_m_per_s: 0.03,
-            retract_overshoot_m: 0.0,
-            duration_s: 3.0,
-        }
+section! {
+    /// The indentation task performed by the operator (approach, indent, dwell, retract, hold).
+    #[derive(Copy)]
+    pub struct TaskParams {
+        /// indentation | hold. Our default indentation (the paper's task).
+        pub kind: TaskKind = TaskKind::Indentation;
+        /// Target penetration depth [m]; the operator stops indenting when the displayed depth
+        /// a0 - h reaches it (for a wall or a curve: the device position past the surface). Our
+        /// default 2.5 nm (the paper's K_s reference; it reports 2.7 nm).
+        pub target_depth_m: f64 = 2.5e-9, allowed Between(0.0, 1.0);
+        /// Intended hand speed toward the sample before contact [m/s]. Our default 25 mm/s,
+        /// which puts the snap-in near 0.6 s as in the paper's Fig. 11-13.
+        pub approach_speed_m_per_s: f64 = 0.025, allowed Between(1e-6, 10.0);
+        /// Intended hand speed while indenting [m/s]. Our default 25 mm/s (the approach speed).
+        pub indent_speed_m_per_s: f64 = 0.025, allowed Between(1e-6, 10.0);
+        /// Dwell at the target depth [s]. Our default 0.1 s.
+        pub dwell_s: f64 = 0.1, allowed NonNegative;
+        /// Intended hand speed on retraction [m/s]. Our default 30 mm/s, which puts the
+        /// pull-off near 2.6 s as in the paper's Fig. 13.
+        pub retract_speed_m_per_s: f64 = 0.03, allowed Between(1e-6, 10.0);
+        /// How far behind the start the intent retracts to [m] (intent stops at
+        /// initial_position - retract_overshoot). Our default 0 (back to the start).
+        pub retract_overshoot_m: f64 = 0.0, allowed Between(0.0, 1.0);
+        /// Total simulated time [s]. Our default 3 s (the paper's plots span about 3 s).
+        pub duration_s: f64 = 3.0, allowed Between(1e-3, 3600.0);
     }
 }
 
-/// The sampled-data loop and the integration of the continuous side.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SamplingParams {
-    /// Sample rate 1/T of the environment and coupling [Hz]. Paper, section 5: 1000 Hz.
-    /// Allowed 10 Hz .. 10 kHz.
-    pub rate_hz: f64,
-    /// Largest fine integration sub-step of the slave side [s], used where the tip force
-    /// changes fast (snap-in, bouncing, pull-off). Our default 25 ns, from the measured
-    /// convergence study in `docs/model.md`.
-    pub max_substep_s: f64,
-    /// Largest coarse sub-step near or in contact [s], used while the local tip-sample
-    /// stiffness stays within `stiffness_tolerance_n_per_m` of the tabulated reference. Our
-    /// default 10 us, from the convergence study in `docs/model.md`.
-    pub coarse_substep_s: f64,
-    /// Largest change of the local tip-sample stiffness dF_e/dh [N/m] over a coarse sub-step
-    /// before it is redone with fine sub-steps. Our default 2 N/m (5 % of k_c).
-    pub stiffness_tolerance_n_per_m: f64,
-    /// Spacing of the reference stiffness table [N/m]: the linear part of each coarse step
-    /// includes the nearest tabulated stiffness. Our default 0.5 N/m.
-    pub stiffness_grid_n_per_m: f64,
-    /// Out of contact, tip-surface distance h - a0 [m] below which every step is fine: the
-    /// approach to the snap-in instability (van der Waals gradient above a third of k_c for
-    /// the defaults). Our default 0.3 nm, measured in `docs/model.md`.
-    pub fine_zone_m: f64,
-    /// Tip-surface distance h - a0 [m] beyond which a whole sample is propagated in one
-    /// exponential step (the tip force is nearly constant there). Our default 2 nm (force
-    /// gradient 0.2 % of k_c), measured in `docs/model.md`.
-    pub far_field_m: f64,
-}
-
-impl Default for SamplingParams {
-    fn default() -> Self {
-        Self {
-            rate_hz: 1000.0,
-            max_substep_s: 25e-9,
-            coarse_substep_s: 10e-6,
-            stiffness_tolerance_n_per_m: 2.0,
-            stiffness_grid_n_per_m: 0.5,
-            fine_zone_m: 0.3e-9,
-            far_field_m: 2e-9,
-        }
+section! {
+    /// The sampled-data loop and the integration of the continuous side.
+    #[derive(Copy)]
+    pub struct SamplingParams |p, _| {
+        /// Sample rate 1/T of the environment and coupling [Hz]. Paper, section 5: 1000 Hz.
+        /// Allowed 10 Hz .. 10 kHz.
+        pub rate_hz: f64 = 1000.0, allowed Between(10.0, 10_000.0);
+        /// Largest fine integration sub-step of the slave side [s], used where the tip force
+        /// changes fast (snap-in, bouncing, pull-off). Our default 25 ns, from the measured
+        /// convergence study in `docs/model.md`.
+        pub max_substep_s: f64 = 25e-9, allowed Between(1e-10, 1.0 / p.rate_hz);
+        /// Largest coarse sub-step near or in contact [s], used while the local tip-sample
+        /// stiffness stays within `stiffness_tolerance_n_per_m` of the tabulated reference. Our
+        /// default 10 us, from the convergence study in `docs/model.md`.
+        pub coarse_substep_s: f64 = 10e-6, allowed Between(p.max_substep_s, 1.0 / p.rate_hz);
+        /// Largest change of the local tip-sample stiffness dF_e/dh [N/m] over a coarse sub-step
+        /// before it is redone with fine sub-steps. Our default 2 N/m (5 % of k_c).
+        pub stiffness_tolerance_n_per_m: f64 = 2.0, allowed NonNegative;
+        /// Spacing of the reference stiffness table [N/m]: the linear part of each coarse step
+        /// includes the nearest tabulated stiffness. Our default 0.5 N/m.
+        pub stiffness_grid_n_per_m: f64 = 0.5, allowed Between(1e-3, 1e3);
+        /// Out of contact, tip-surface distance h - a0 [m] below which every step is fine: the
+        /// approach to the snap-in instability (van der Waals gradient above a third of k_c for
+        /// the defaults). Our default 0.3 nm, measured in `docs/model.md`.
+        pub fine_zone_m: f64 = 0.3e-9, allowed NonNegative;
+        /// Tip-surface distance h - a0 [m] beyond which a whole sample is propagated in one
+        /// exponential step (the tip force is nearly constant there). Our default 2 nm (force
+        /// gradient 0.2 % of k_c), measured in `docs/model.md`.
+        pub far_field_m: f64 = 2e-9, allowed NonNegative;
     }
 }
 
@@ -397,301 +366,219 @@ pub enum EnvironmentKind {
     Curve,
 }
 
-/// The environment selection.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EnvironmentParams {
-    /// Which environment. Default: the AFM chain of the paper.
-    pub kind: EnvironmentKind,
-}
-
-impl Default for EnvironmentParams {
-    fn default() -> Self {
-        Self {
-            kind: EnvironmentKind::Afm,
-        }
+section! {
+    /// The environment selection.
+    #[derive(Copy)]
+    pub struct EnvironmentParams {
+        /// Which environment. Default: the AFM chain of the paper.
+        pub kind: EnvironmentKind = EnvironmentKind::Afm;
     }
 }
 
-/// Linear virtual wall: inside (x > x_w) the force on the device is -K (x - x_w) - B v, with v
-/// the loop's velocity estimate (backward difference by default); zero outside.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WallParams {
-    /// Wall stiffness K [N/m]. Our default 150 N/m, about what the AFM chain renders at the
-    /// device in contact with the paper's gains.
-    pub stiffness_n_per_m: f64,
-    /// Wall damping B [N s/m]; negative values make an active wall. Our default 0.
-    pub damping_n_s_per_m: f64,
-    /// Wall position x_w [m]. Our default 16.1 mm, where the AFM default task snaps in.
-    pub position_m: f64,
-}
-
-impl Default for WallParams {
-    fn default() -> Self {
-        Self {
-            stiffness_n_per_m: 150.0,
-            damping_n_s_per_m: 0.0,
-            position_m: 0.0161,
-        }
+section! {
+    /// Linear virtual wall: inside (x > x_w) the force on the device is -K (x - x_w) - B v, with
+    /// v the loop's velocity estimate (backward difference by default); zero outside.
+    #[derive(Copy)]
+    pub struct WallParams {
+        /// Wall stiffness K [N/m]. Our default 150 N/m, about what the AFM chain renders at the
+        /// device in contact with the paper's gains.
+        pub stiffness_n_per_m: f64 = 150.0, allowed NonNegative;
+        /// Wall damping B [N s/m]; negative values make an active wall. Our default 0.
+        pub damping_n_s_per_m: f64 = 0.0, allowed Any;
+        /// Wall position x_w [m]. Our default 16.1 mm, where the AFM default task snaps in.
+        pub position_m: f64 = 0.0161, allowed Between(-1.0, 1.0);
     }
 }
 
-/// Tabulated force-position curve: force on the device along +x [N] against device position
-/// [m], linearly interpolated, held constant beyond the ends.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CurveParams {
-    /// CSV file with a header row. Required when `environment.kind = "curve"`.
-    pub file: String,
-    /// Column of device positions [m], strictly increasing.
-    pub position_column: String,
-    /// Column of forces on the device [N].
-    pub force_column: String,
-}
-
-impl Default for CurveParams {
-    fn default() -> Self {
-        Self {
-            file: String::new(),
-            position_column: "position_m".into(),
-            force_column: "force_n".into(),
-        }
+section! {
+    /// Tabulated force-position curve: force on the device along +x [N] against device position
+    /// [m], linearly interpolated, held constant beyond the ends.
+    pub struct CurveParams |_, scenario| {
+        /// CSV file with a header row. Required when `environment.kind = "curve"`.
+        pub file: String = String::new(), allowed RequiredWhen(
+            scenario.environment.kind == EnvironmentKind::Curve,
+            "the path of a CSV file when environment.kind = \"curve\"",
+        );
+        /// Column of device positions [m], strictly increasing.
+        pub position_column: String = "position_m".into();
+        /// Column of forces on the device [N].
+        pub force_column: String = "force_n".into();
     }
 }
 
-/// The local controller's injected damping (section 4.2.3).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DampingParams {
-    /// none | fixed | adaptive. Our default none (the paper's loop without the controller).
-    pub mode: DampingMode,
-    /// Injected damping in `fixed` mode [N s/m]. Our default 0.1 N s/m (above the largest
-    /// alpha of the default task, about 0.08 N s/m).
-    pub fixed_n_s_per_m: f64,
-    /// Margin added to the deficit alpha - delta_available, as a fraction of alpha [-]: where
-    /// damping is injected, the total dissipation is (1 + margin) alpha. Our default 0.1 (the
-    /// wall tests show a 10 % excess over alpha decays reliably).
-    pub margin_fraction: f64,
-    /// Largest damping the controller injects [N s/m]. Our default 5 N s/m, the order of the
-    /// largest damping desktop devices render stably at 1 kHz.
-    pub max_n_s_per_m: f64,
-    /// Conservative lower bound of the operator's damping counted as available dissipation
-    /// [N s/m]. Our default 0: only the device's own damping b_m is counted.
-    pub operator_lower_bound_n_s_per_m: f64,
-    /// Half-width of the position difference of Miller's sigma [m]. Our default 1 um (1 % of
-    /// the 0.1 mm features the AFM chain has at the device; docs/model.md).
-    pub fd_position_m: f64,
-    /// Half-width of the velocity difference of Miller's beta [m/s]. Our default 1e-4 m/s,
-    /// well below operator speeds. A learned psi is smooth only at the scale of its training
-    /// data; the demo uses 5 mm/s there.
-    pub fd_velocity_m_per_s: f64,
-}
-
-impl Default for DampingParams {
-    fn default() -> Self {
-        Self {
-            mode: DampingMode::None,
-            fixed_n_s_per_m: 0.1,
-            margin_fraction: 0.1,
-            max_n_s_per_m: 5.0,
-            operator_lower_bound_n_s_per_m: 0.0,
-            fd_position_m: 1e-6,
-            fd_velocity_m_per_s: 1e-4,
-        }
+section! {
+    /// Velocity estimation from the encoder (`control::velocity`): the loop's method, and the
+    /// high-gain observer's parameters (also used by `collect` and `velocity` for the observed
+    /// velocity, whatever the loop's method).
+    #[derive(Copy)]
+    pub struct VelocityParams {
+        /// backward-difference | high-gain-observer. Our default backward-difference (the
+        /// classic haptic estimate, and the one Miller's wall analysis assumes).
+        pub method: VelocityMethod = VelocityMethod::BackwardDifference;
+        /// High-gain observer gain eps [s] (poles: roots of eps^2 s^2 + alpha1 eps s + alpha2).
+        /// Paper gives none ("a high-gain observer", section 5). Our default 1.5 ms for the
+        /// 1 kHz loop and the 10 um encoder: quantisation noise against lag (docs/model.md).
+        ///
+        /// Why 1.5 ms at T = 1 ms with a 10 um encoder: the quantisation error (variance
+        /// q^2 / 12, white up to pi / T) reaches the velocity estimate with a variance of about
+        /// q^2 T / (48 eps^3) (integral of `w^2 / (1 + eps^2 w^2)^2`), 0.8 mm/s RMS at
+        /// eps = 1.5 ms against q / (T sqrt 6) = 4 mm/s for the backward difference, while the
+        /// lag error 2 eps a is 3 mm/s at the 1 m/s^2 accelerations of the snap-in and pull-off.
+        /// On the default run (10 GPa) the RMS error against the true velocity is smallest at
+        /// 1.5 ms (0.75 mm/s; 0.95 at 1 ms, 0.80 at 2 ms, 1.09 at 3 ms); on the 1 GPa run, whose
+        /// transitions are sharper, at 1 ms (1.09 mm/s; 1.30 at 1.5 ms). The discrete poles
+        /// e^{-T/eps} = 0.51 are well inside the unit circle, and the bandwidth 1/eps is a fifth
+        /// of the Nyquist frequency pi / T.
+        pub observer_epsilon_s: f64 = 1.5e-3, allowed Between(1e-6, 10.0);
+        /// High-gain observer alpha1 [-]. Our default 2 (Khalil's usual gains; with alpha2 = 1
+        /// a double pole at -1/eps, -667 rad/s or 106 Hz at the default eps).
+        pub observer_alpha1: f64 = 2.0, allowed Positive;
+        /// High-gain observer alpha2 [-]. Our default 1.
+        pub observer_alpha2: f64 = 1.0, allowed Positive;
     }
 }
 
-/// The virtual coupling (section 4.2.2): a spring K_vc = 2 delta / T with zero damping between
-/// the device and the environment's input, delta = b_m + the counted operator damping.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CouplingParams {
-    /// Whether the coupling is in the loop. Our default false: with delta = 0.01 N s/m,
-    /// K_vc = 20 N/m would hide most of the surface (see docs/model.md).
-    pub enabled: bool,
-    /// Iterations of the bounded proxy solve per sample. Our default 40.
-    pub max_iterations: u32,
-}
-
-impl Default for CouplingParams {
-    fn default() -> Self {
-        Self {
-            enabled: false,
-            max_iterations: 40,
-        }
+section! {
+    /// The local controller's injected damping (section 4.2.3).
+    #[derive(Copy)]
+    pub struct DampingParams |_, scenario| {
+        /// none | fixed | adaptive. Our default none (the paper's loop without the controller).
+        pub mode: DampingMode = DampingMode::None;
+        /// Injected damping in `fixed` mode [N s/m]. Our default 0.1 N s/m (above the largest
+        /// alpha of the default task, about 0.08 N s/m).
+        pub fixed_n_s_per_m: f64 = 0.1, allowed NonNegative;
+        /// Margin added to the deficit alpha - delta_available, as a fraction of alpha [-]:
+        /// where damping is injected, the total dissipation is (1 + margin) alpha. Our default
+        /// 0.1 (the wall tests show a 10 % excess over alpha decays reliably).
+        pub margin_fraction: f64 = 0.1, allowed Between(0.0, 10.0);
+        /// Largest damping the controller injects [N s/m]. Our default 5 N s/m, the order of the
+        /// largest damping desktop devices render stably at 1 kHz.
+        pub max_n_s_per_m: f64 = 5.0, allowed NonNegative;
+        /// Conservative lower bound of the operator's damping counted as available dissipation
+        /// [N s/m], at most `operator.damping_n_s_per_m`. Our default 0: only the device's own
+        /// damping b_m is counted.
+        pub operator_lower_bound_n_s_per_m: f64 = 0.0,
+            allowed Between(0.0, scenario.operator.damping_n_s_per_m);
+        /// Half-width of the position difference of Miller's sigma [m]. Our default 1 um (1 % of
+        /// the 0.1 mm features the AFM chain has at the device; docs/model.md).
+        pub fd_position_m: f64 = 1e-6, allowed Between(1e-12, 1e-2);
+        /// Half-width of the velocity difference of Miller's beta [m/s]. Our default 1e-4 m/s,
+        /// well below operator speeds. A learned psi is smooth only at the scale of its training
+        /// data; the demo uses 5 mm/s there.
+        pub fd_velocity_m_per_s: f64 = 1e-4, allowed Between(1e-9, 1.0);
     }
 }
 
-/// Velocity estimation from the encoder (`control::velocity`): the loop's method, and the
-/// high-gain observer's parameters (also used by `collect` and `velocity` for the observed
-/// velocity, whatever the loop's method).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VelocityParams {
-    /// backward-difference | high-gain-observer. Our default backward-difference (the classic
-    /// haptic estimate, and the one Miller's wall analysis assumes).
-    pub method: VelocityMethod,
-    /// High-gain observer gain eps [s] (poles: roots of eps^2 s^2 + alpha1 eps s + alpha2).
-    /// Paper gives none ("a high-gain observer", section 5). Our default 1.5 ms for the 1 kHz
-    /// loop and the 10 um encoder: quantisation noise against lag (docs/model.md).
-    ///
-    /// Why 1.5 ms at T = 1 ms with a 10 um encoder: the quantisation error (variance
-    /// q^2 / 12, white up to pi / T) reaches the velocity estimate with a variance of about
-    /// q^2 T / (48 eps^3) (integral of `w^2 / (1 + eps^2 w^2)^2`), 0.8 mm/s RMS at
-    /// eps = 1.5 ms against q / (T sqrt 6) = 4 mm/s for the backward difference, while the
-    /// lag error 2 eps a is 3 mm/s at the 1 m/s^2 accelerations of the snap-in and pull-off.
-    /// On the default run (10 GPa) the RMS error against the true velocity is smallest at
-    /// 1.5 ms (0.75 mm/s; 0.95 at 1 ms, 0.80 at 2 ms, 1.09 at 3 ms); on the 1 GPa run, whose
-    /// transitions are sharper, at 1 ms (1.09 mm/s; 1.30 at 1.5 ms). The discrete poles
-    /// e^{-T/eps} = 0.51 are well inside the unit circle, and the bandwidth 1/eps is a fifth
-    /// of the Nyquist frequency pi / T.
-    pub observer_epsilon_s: f64,
-    /// High-gain observer alpha1 [-]. Our default 2 (Khalil's usual gains; with alpha2 = 1 a
-    /// double pole at -1/eps, -667 rad/s or 106 Hz at the default eps).
-    pub observer_alpha1: f64,
-    /// High-gain observer alpha2 [-]. Our default 1.
-    pub observer_alpha2: f64,
-}
-
-impl Default for VelocityParams {
-    fn default() -> Self {
-        Self {
-            method: VelocityMethod::BackwardDifference,
-            observer_epsilon_s: 1.5e-3,
-            observer_alpha1: 2.0,
-            observer_alpha2: 1.0,
-        }
+section! {
+    /// The virtual coupling (section 4.2.2): a spring K_vc = 2 delta / T with zero damping
+    /// between the device and the environment's input, delta = b_m + the counted operator
+    /// damping.
+    #[derive(Copy)]
+    pub struct CouplingParams {
+        /// Whether the coupling is in the loop. Our default false: with delta = 0.01 N s/m,
+        /// K_vc = 20 N/m would hide most of the surface (see docs/model.md).
+        pub enabled: bool = false;
+        /// Iterations of the bounded proxy solve per sample. Our default 40.
+        pub max_iterations: u32 = 40, allowed Integers::new(1, 1000);
     }
 }
 
-/// Recording training data for the neural surrogate (`nanotele collect`, paper section
-/// 4.2.1): the samples, the design of experiments over target depth and operator speed, and
-/// the split of whole runs into training, validation and test sets (docs/model.md, "Learning
-/// the environment").
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CollectParams {
-    /// Young's moduli of the samples recorded, one material each [Pa]; each gets the same
-    /// design of runs. Paper, section 5: E = 10 GPa and 1 GPa (read as GPa, notes).
-    pub youngs_moduli_pa: Vec<f64>,
-    /// Smallest target penetration depth of the design [m]. Our default 1 nm: past the
-    /// 0.66 nm at which the 10 GPa contact turns repulsive, so every run indents.
-    pub depth_min_m: f64,
-    /// Largest target penetration depth of the design [m]. Our default 3.5 nm: beyond the
-    /// paper's 2.7 nm and past the 3.06 nm at which the 1 GPa contact turns repulsive.
-    pub depth_max_m: f64,
-    /// Smallest factor on the task's approach, indent and retract speeds [-]. Our default 0.5.
-    pub speed_factor_min: f64,
-    /// Largest factor on the task's speeds [-]. Our default 2 (12.5 to 50 mm/s approach).
-    pub speed_factor_max: f64,
-    /// Each run lasts duration_factor * task.duration_s / speed factor before it is cut
-    /// [-]. Our default 1.5, enough for the slowest, deepest run to return to the start.
-    pub duration_factor: f64,
-    /// Recording kept after the operator is back at the start (task phase hold) [s]. Our
-    /// default 0.1 s.
-    pub hold_s: f64,
-    /// Fraction of the runs of each material held out for validation (early stopping) [-].
-    /// Our default 0.15 (MATLAB's dividerand default).
-    pub validation_fraction: f64,
-    /// Fraction of the runs of each material held out for the test [-]. Our default 0.15
-    /// (MATLAB's dividerand default).
-    pub test_fraction: f64,
-}
-
-impl Default for CollectParams {
-    fn default() -> Self {
-        Self {
-            youngs_moduli_pa: vec![1e10, 1e9],
-            depth_min_m: 1e-9,
-            depth_max_m: 3.5e-9,
-            speed_factor_min: 0.5,
-            speed_factor_max: 2.0,
-            duration_factor: 1.5,
-            hold_s: 0.1,
-            validation_fraction: 0.15,
-            test_fraction: 0.15,
-        }
+section! {
+    /// The documented stability criterion of a run (see docs/model.md).
+    #[derive(Copy)]
+    pub struct StabilityParams {
+        /// Largest net energy the environment may put out [J]. Our default 0.05 J, about ten
+        /// times the work the operator does on the sample in the default task.
+        pub energy_bound_j: f64 = 0.05, allowed Positive;
+        /// RMS of the device velocity about its 20 ms moving average, in the last 100 ms window
+        /// of the run, above which an oscillation that has not decayed to half its early size
+        /// counts as sustained [m/s]. Our default 2 mm/s.
+        pub oscillation_threshold_m_per_s: f64 = 2e-3, allowed Positive;
     }
 }
 
-/// The documented stability criterion of a run (see docs/model.md).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct StabilityParams {
-    /// Largest net energy the environment may put out [J]. Our default 0.05 J, about ten
-    /// times the work the operator does on the sample in the default task.
-    pub energy_bound_j: f64,
-    /// RMS of the device velocity about its 20 ms moving average, in the last 100 ms window
-    /// of the run, above which an oscillation that has not decayed to half its early size
-    /// counts as sustained [m/s]. Our default 2 mm/s.
-    pub oscillation_threshold_m_per_s: f64,
-}
-
-impl Default for StabilityParams {
-    fn default() -> Self {
-        Self {
-            energy_bound_j: 0.05,
-            oscillation_threshold_m_per_s: 2e-3,
-        }
+section! {
+    /// Recording training data for the neural surrogate (`nanotele collect`, paper section
+    /// 4.2.1): the samples, the design of experiments over target depth and operator speed, and
+    /// the split of whole runs into training, validation and test sets (docs/model.md,
+    /// "Learning the environment").
+    pub struct CollectParams |c, _| {
+        /// Young's moduli of the samples recorded, one material each [Pa]; each gets the same
+        /// design of runs. Paper, section 5: E = 10 GPa and 1 GPa (read as GPa, notes).
+        pub youngs_moduli_pa: Vec<f64> = vec![1e10, 1e9],
+            allowed ListOf(Positive, "Young's modulus [Pa]");
+        /// Smallest target penetration depth of the design [m]. Our default 1 nm: past the
+        /// 0.66 nm at which the 10 GPa contact turns repulsive, so every run indents.
+        pub depth_min_m: f64 = 1e-9, allowed Between(0.0, 1e-6);
+        /// Largest target penetration depth of the design [m]. Our default 3.5 nm: beyond the
+        /// paper's 2.7 nm and past the 3.06 nm at which the 1 GPa contact turns repulsive.
+        pub depth_max_m: f64 = 3.5e-9, allowed Between(c.depth_min_m, 1e-6);
+        /// Smallest factor on the task's approach, indent and retract speeds [-]. Our default
+        /// 0.5.
+        pub speed_factor_min: f64 = 0.5, allowed Between(1e-3, 1e3);
+        /// Largest factor on the task's speeds [-]. Our default 2 (12.5 to 50 mm/s approach).
+        pub speed_factor_max: f64 = 2.0, allowed Between(c.speed_factor_min, 1e3);
+        /// Each run lasts duration_factor * task.duration_s / speed factor before it is cut
+        /// [-]. Our default 1.5, enough for the slowest, deepest run to return to the start.
+        pub duration_factor: f64 = 1.5, allowed Between(0.01, 100.0);
+        /// Recording kept after the operator is back at the start (task phase hold) [s]. Our
+        /// default 0.1 s.
+        pub hold_s: f64 = 0.1, allowed Between(0.0, 100.0);
+        /// Fraction of the runs of each material held out for validation (early stopping) [-].
+        /// Our default 0.15 (MATLAB's dividerand default).
+        pub validation_fraction: f64 = 0.15, allowed Between(0.0, 0.45);
+        /// Fraction of the runs of each material held out for the test [-]. Our default 0.15
+        /// (MATLAB's dividerand default).
+        pub test_fraction: f64 = 0.15, allowed Between(0.0, 0.45);
     }
 }
 
-/// The real-time engine (`nanotele serve`, `docs/protocol.md`): its socket, session length,
-/// timing and the safety layer between the loop and the device.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RealtimeParams {
-    /// UDP address the engine binds [host:port]. Our default 127.0.0.1:47000: loopback only,
-    /// any other interface must be named explicitly (`--listen`).
-    pub listen: String,
-    /// Session length, counted from the driver's first packet [s]; the force then ramps to
-    /// zero over the watchdog's periods. Our default 60 s. Allowed (0, 3600] and at most
-    /// 1e7 periods.
-    pub duration_s: f64,
-    /// Largest force magnitude commanded to the device [N]: the device's maximum continuous
-    /// force. Our default 12 N, the continuous force of a Force Dimension omega.3 (the
-    /// omega.x class of the encoder default); the default task needs at most 2.13 N.
-    pub max_force_n: f64,
-    /// Largest change of the commanded force from one period to the next [N]. Our default
-    /// 0.5 N: above the largest step of the default task at 1 and 10 kHz (0.33 N, at the
-    /// snap-in and the pull-off), so only a fault or a glitch meets it.
-    pub max_force_step_n: f64,
-    /// Ramp-in time [s]: the loop's force is scaled by min(1, (k + 1) T / ramp) from the
-    /// session start (0: no ramp). Our default 0.2 s, over before the default task's snap-in
-    /// (0.64 s).
-    pub ramp_in_s: f64,
-    /// Watchdog N [periods]: after a period without a new packet the force ramps linearly
-    /// from its last value to zero over N periods; the N-th silent period marks the session
-    /// faulted and ends it. The same ramp ends a session (duration, Ctrl-C, environment
-    /// failure). At least max_force_n / max_force_step_n, so the ramp obeys the step limit.
-    /// Our default 50 (50 ms at 1 kHz).
-    pub watchdog_periods: u32,
-    /// How long the engine waits for the driver's first packet [s]. Our default 30 s.
-    pub connect_timeout_s: f64,
-    /// Phase of the engine's deadlines: period k ends at the first packet's arrival plus
-    /// (k + offset) T [periods]. Our default 0.5: a driver ticking at the same rate lands its
-    /// packets half a period before each deadline, the largest margin for jitter both ways.
-    pub deadline_offset_periods: f64,
-    /// Busy-wait before each deadline [s]: the engine sleeps (waking for packets) until this
-    /// long before the deadline, then polls the socket. Our default 30 us, above the sleep
-    /// overshoot measured on the 2-core CI machine with 1 ns timer slack (docs/protocol.md).
-    pub spin_s: f64,
-}
-
-impl Default for RealtimeParams {
-    fn default() -> Self {
-        Self {
-            listen: "127.0.0.1:47000".into(),
-            duration_s: 60.0,
-            max_force_n: 12.0,
-            max_force_step_n: 0.5,
-            ramp_in_s: 0.2,
-            watchdog_periods: 50,
-            connect_timeout_s: 30.0,
-            deadline_offset_periods: 0.5,
-            spin_s: 30e-6,
-        }
+section! {
+    /// The real-time engine (`nanotele serve`, `docs/protocol.md`): its socket, session length,
+    /// timing and the safety layer between the loop and the device.
+    pub struct RealtimeParams |r, scenario| {
+        /// UDP address the engine binds [host:port]. Our default 127.0.0.1:47000: loopback only,
+        /// any other interface must be named explicitly (`--listen`).
+        pub listen: String = "127.0.0.1:47000".into(), allowed SocketAddress;
+        /// Session length, counted from the driver's first packet [s]; the force then ramps to
+        /// zero over the watchdog's periods. Our default 60 s. Allowed (0, 3600] and at most
+        /// 1e7 periods.
+        pub duration_s: f64 = 60.0, allowed Between(
+            1.0 / scenario.sampling.rate_hz,
+            3600f64.min(1e7 / scenario.sampling.rate_hz),
+        );
+        /// Largest force magnitude commanded to the device [N]: the device's maximum continuous
+        /// force. Our default 12 N, the continuous force of a Force Dimension omega.3 (the
+        /// omega.x class of the encoder default); the default task needs at most 2.13 N.
+        pub max_force_n: f64 = 12.0, allowed Between(1e-9, 1e4);
+        /// Largest change of the commanded force from one period to the next [N]. Our default
+        /// 0.5 N: above the largest step of the default task at 1 and 10 kHz (0.33 N, at the
+        /// snap-in and the pull-off), so only a fault or a glitch meets it.
+        pub max_force_step_n: f64 = 0.5, allowed Between(1e-12, 1e4);
+        /// Ramp-in time [s]: the loop's force is scaled by min(1, (k + 1) T / ramp) from the
+        /// session start (0: no ramp). Our default 0.2 s, over before the default task's
+        /// snap-in (0.64 s).
+        pub ramp_in_s: f64 = 0.2, allowed Between(0.0, 3600.0);
+        /// Watchdog N [periods]: after a period without a new packet the force ramps linearly
+        /// from its last value to zero over N periods; the N-th silent period marks the session
+        /// faulted and ends it. The same ramp ends a session (duration, Ctrl-C, environment
+        /// failure). At least max_force_n / max_force_step_n, so the ramp obeys the step limit.
+        /// Our default 50 (50 ms at 1 kHz).
+        pub watchdog_periods: u32 = 50, allowed Integers::new(r.min_watchdog_periods(), 1_000_000)
+            .because(
+                "at least realtime.max_force_n / realtime.max_force_step_n, \
+                 so the force can ramp to zero within it",
+            );
+        /// How long the engine waits for the driver's first packet [s]. Our default 30 s.
+        pub connect_timeout_s: f64 = 30.0, allowed Between(1e-3, 86400.0);
+        /// Phase of the engine's deadlines: period k ends at the first packet's arrival plus
+        /// (k + offset) T [periods]. Our default 0.5: a driver ticking at the same rate lands its
+        /// packets half a period before each deadline, the largest margin for jitter both ways.
+        pub deadline_offset_periods: f64 = 0.5, allowed Between(0.0, 0.999);
+        /// Busy-wait before each deadline [s]: the engine sleeps (waking for packets) until this
+        /// long before the deadline, then polls the socket. Our default 30 us, above the sleep
+        /// overshoot measured on the 2-core CI machine with 1 ns timer slack (docs/protocol.md).
+        pub spin_s: f64 = 30e-6, allowed Between(0.0, 1.0 / scenario.sampling.rate_hz);
     }
 }
 
@@ -761,21 +648,48 @@ pub struct Scenario {
     pub realtime: RealtimeParams,
 }
 
-/// A range check for one parameter.
+/// The values one parameter of type `T` allows.
+trait Rule<T: ?Sized> {
+    /// `None` when `value` is allowed; else the offending value as written and what is
+    /// allowed, in words.
+    fn violation(&self, value: &T) -> Option<(String, String)>;
+}
+
+/// `Err(OutOfRange)` naming `section.field` when `value` breaks `rule`.
+fn check_rule<T: ?Sized>(
+    section: &str,
+    field: &str,
+    value: &T,
+    rule: impl Rule<T>,
+) -> Result<(), ScenarioError> {
+    match rule.violation(value) {
+        None => Ok(()),
+        Some((value, allowed)) => Err(ScenarioError::OutOfRange {
+            key: format!("{section}.{field}"),
+            value,
+            allowed,
+        }),
+    }
+}
+
+/// A range of finite numbers.
+#[derive(Debug, Clone, Copy)]
 enum Range {
     Positive,
     NonNegative,
     Between(f64, f64),
+    AtLeast(f64),
     Any,
 }
 
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Range::Positive => write!(f, "a finite number > 0"),
-            Range::NonNegative => write!(f, "a finite number >= 0"),
-            Range::Between(a, b) => write!(f, "a finite number in [{a}, {b}]"),
-            Range::Any => write!(f, "a finite number"),
+            Positive => write!(f, "a finite number > 0"),
+            NonNegative => write!(f, "a finite number >= 0"),
+            Between(a, b) => write!(f, "a finite number in [{a}, {b}]"),
+            AtLeast(a) => write!(f, "a finite number >= {a}"),
+            Any => write!(f, "a finite number"),
         }
     }
 }
@@ -784,24 +698,97 @@ impl Range {
     fn holds(&self, v: f64) -> bool {
         v.is_finite()
             && match self {
-                Range::Positive => v > 0.0,
-                Range::NonNegative => v >= 0.0,
-                Range::Between(a, b) => v >= *a && v <= *b,
-                Range::Any => true,
+                Positive => v > 0.0,
+                NonNegative => v >= 0.0,
+                Between(a, b) => v >= *a && v <= *b,
+                AtLeast(a) => v >= *a,
+                Any => true,
             }
     }
 }
 
-fn check(key: &str, value: f64, range: Range) -> Result<(), ScenarioError> {
-    if range.holds(value) {
-        Ok(())
-    } else {
-        Err(ScenarioError::OutOfRange {
-            key: key.to_string(),
-            value: format!("{value}"),
-            allowed: range.to_string(),
+impl Rule<f64> for Range {
+    fn violation(&self, &v: &f64) -> Option<(String, String)> {
+        (!self.holds(v)).then(|| (format!("{v}"), self.to_string()))
+    }
+}
+
+/// A non-empty list whose every element is in a range; `.1` names one element, in words.
+struct ListOf(Range, &'static str);
+
+impl Rule<Vec<f64>> for ListOf {
+    fn violation(&self, list: &Vec<f64>) -> Option<(String, String)> {
+        if list.is_empty() {
+            return Some(("[]".into(), format!("a list of at least one {}", self.1)));
+        }
+        list.iter().find_map(|v| self.0.violation(v))
+    }
+}
+
+/// An integer in [lo, hi], with an optional reason for the bounds.
+struct Integers {
+    lo: u32,
+    hi: u32,
+    why: Option<&'static str>,
+}
+
+impl Integers {
+    fn new(lo: u32, hi: u32) -> Self {
+        Self { lo, hi, why: None }
+    }
+
+    fn because(self, why: &'static str) -> Self {
+        Self {
+            why: Some(why),
+            ..self
+        }
+    }
+}
+
+impl Rule<u32> for Integers {
+    fn violation(&self, &v: &u32) -> Option<(String, String)> {
+        let Integers { lo, hi, why } = *self;
+        (v < lo || v > hi).then(|| {
+            let allowed = format!("an integer in [{lo}, {hi}]");
+            let allowed = match why {
+                Some(why) => format!("{allowed} ({why})"),
+                None => allowed,
+            };
+            (v.to_string(), allowed)
         })
     }
+}
+
+/// An IP address and port.
+struct SocketAddress;
+
+impl Rule<String> for SocketAddress {
+    fn violation(&self, v: &String) -> Option<(String, String)> {
+        v.parse::<std::net::SocketAddr>().is_err().then(|| {
+            (
+                format!("{v:?}"),
+                "an IP address and port, e.g. 127.0.0.1:47000".into(),
+            )
+        })
+    }
+}
+
+/// A non-empty string while `.0` holds; `.1` says what is required, in words.
+struct RequiredWhen(bool, &'static str);
+
+impl Rule<String> for RequiredWhen {
+    fn violation(&self, v: &String) -> Option<(String, String)> {
+        (self.0 && v.is_empty()).then(|| (format!("{v:?}"), self.1.into()))
+    }
+}
+
+/// Check each section, named from its field; a section left out of the list does not compile.
+macro_rules! check_sections {
+    ($scenario:expr; $($section:ident),* $(,)?) => {{
+        let scenario: &Scenario = $scenario;
+        let Scenario { $($section),* } = scenario;
+        $($section.check(stringify!($section), scenario)?;)*
+    }};
 }
 
 impl Scenario {
@@ -867,313 +854,14 @@ impl Scenario {
         Ok(scenario)
     }
 
-    /// Check every parameter against its allowed range.
+    /// Check every parameter against its allowed values, section by section in file order
+    /// (a rule that depends on other values comes after them). The first error is returned.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        use Range::*;
-        let c = &self.cantilever;
-        check("cantilever.mass_kg", c.mass_kg, Positive)?;
-        check(
-            "cantilever.stiffness_n_per_m",
-            c.stiffness_n_per_m,
-            Positive,
-        )?;
-        check(
-            "cantilever.damping_n_s_per_m",
-            c.damping_n_s_per_m,
-            NonNegative,
-        )?;
-        let t = &self.tip_sample;
-        check("tip_sample.hamaker_j", t.hamaker_j, NonNegative)?;
-        check("tip_sample.tip_radius_m", t.tip_radius_m, Positive)?;
-        check(
-            "tip_sample.intermolecular_distance_m",
-            t.intermolecular_distance_m,
-            Positive,
-        )?;
-        check(
-            "tip_sample.youngs_modulus_pa",
-            t.youngs_modulus_pa,
-            Positive,
-        )?;
-        check(
-            "tip_sample.poisson_ratio",
-            t.poisson_ratio,
-            Between(-1.0, 0.4999),
-        )?;
-        check(
-            "tip_sample.initial_gap_m",
-            t.initial_gap_m,
-            Between(t.intermolecular_distance_m, 1e-6),
-        )?;
-        check(
-            "tip_sample.surface_energy_j_per_m2",
-            t.surface_energy_j_per_m2,
-            Between(0.0, 1.0),
-        )?;
-        if t.surface_energy_j_per_m2 > 0.0 {
-            check(
-                "tip_sample.meniscus_rupture_m",
-                t.meniscus_rupture_m,
-                Between(t.intermolecular_distance_m * (1.0 + 1e-9), 1e-6),
-            )?;
-        }
-        let s = &self.stage;
-        check("stage.resonance_hz", s.resonance_hz, Positive)?;
-        check("stage.quality_factor", s.quality_factor, Positive)?;
-        check("stage.stiffness_n_per_m", s.stiffness_n_per_m, NonNegative)?;
-        check(
-            "slave_controller.gain_n_per_m",
-            self.slave_controller.gain_n_per_m,
-            NonNegative,
-        )?;
-        check("scaling.position", self.scaling.position, Positive)?;
-        check("scaling.force", self.scaling.force, NonNegative)?;
-        let m = &self.force_modification;
-        check(
-            "force_modification.reference_penetration_m",
-            m.reference_penetration_m,
-            Positive,
-        )?;
-        check(
-            "force_modification.k_min_n_per_m",
-            m.k_min_n_per_m,
-            Positive,
-        )?;
-        check(
-            "force_modification.k_max_n_per_m",
-            m.k_max_n_per_m,
-            Between(m.k_min_n_per_m, f64::MAX),
-        )?;
-        check(
-            "force_modification.k_e_min_n_per_m",
-            m.k_e_min_n_per_m,
-            NonNegative,
-        )?;
-        check(
-            "force_modification.k_e_max_n_per_m",
-            m.k_e_max_n_per_m,
-            Between(m.k_e_min_n_per_m * (1.0 + 1e-12) + 1e-300, f64::MAX),
-        )?;
-        let d = &self.device;
-        check("device.mass_kg", d.mass_kg, Positive)?;
-        check("device.damping_n_s_per_m", d.damping_n_s_per_m, NonNegative)?;
-        check(
-            "device.encoder_step_m",
-            d.encoder_step_m,
-            Between(0.0, 1e-2),
-        )?;
-        check(
-            "device.initial_position_m",
-            d.initial_position_m,
-            Between(-1.0, 1.0),
-        )?;
-        let o = &self.operator;
-        check("operator.mass_kg", o.mass_kg, NonNegative)?;
-        check(
-            "operator.damping_n_s_per_m",
-            o.damping_n_s_per_m,
-            NonNegative,
-        )?;
-        check(
-            "operator.stiffness_n_per_m",
-            o.stiffness_n_per_m,
-            NonNegative,
-        )?;
-        let k = &self.task;
-        check("task.target_depth_m", k.target_depth_m, Between(0.0, 1.0))?;
-        check(
-            "task.approach_speed_m_per_s",
-            k.approach_speed_m_per_s,
-            Between(1e-6, 10.0),
-        )?;
-        check(
-            "task.indent_speed_m_per_s",
-            k.indent_speed_m_per_s,
-            Between(1e-6, 10.0),
-        )?;
-        check("task.dwell_s", k.dwell_s, NonNegative)?;
-        check(
-            "task.retract_speed_m_per_s",
-            k.retract_speed_m_per_s,
-            Between(1e-6, 10.0),
-        )?;
-        check(
-            "task.retract_overshoot_m",
-            k.retract_overshoot_m,
-            Between(0.0, 1.0),
-        )?;
-        check("task.duration_s", k.duration_s, Between(1e-3, 3600.0))?;
-        let p = &self.sampling;
-        check("sampling.rate_hz", p.rate_hz, Between(10.0, 10_000.0))?;
-        check(
-            "sampling.max_substep_s",
-            p.max_substep_s,
-            Between(1e-10, 1.0 / p.rate_hz),
-        )?;
-        check(
-            "sampling.coarse_substep_s",
-            p.coarse_substep_s,
-            Between(p.max_substep_s, 1.0 / p.rate_hz),
-        )?;
-        check(
-            "sampling.stiffness_tolerance_n_per_m",
-            p.stiffness_tolerance_n_per_m,
-            NonNegative,
-        )?;
-        check(
-            "sampling.stiffness_grid_n_per_m",
-            p.stiffness_grid_n_per_m,
-            Between(1e-3, 1e3),
-        )?;
-        check("sampling.fine_zone_m", p.fine_zone_m, NonNegative)?;
-        check("sampling.far_field_m", p.far_field_m, NonNegative)?;
-        check("operator.push_n", o.push_n, Between(-100.0, 100.0))?;
-        let w = &self.wall;
-        check("wall.stiffness_n_per_m", w.stiffness_n_per_m, NonNegative)?;
-        check("wall.damping_n_s_per_m", w.damping_n_s_per_m, Any)?;
-        check("wall.position_m", w.position_m, Between(-1.0, 1.0))?;
-        if self.environment.kind == EnvironmentKind::Curve && self.curve.file.is_empty() {
-            return Err(ScenarioError::OutOfRange {
-                key: "curve.file".into(),
-                value: "\"\"".into(),
-                allowed: "the path of a CSV file when environment.kind = \"curve\"".into(),
-            });
-        }
-        let d = &self.damping;
-        check("damping.fixed_n_s_per_m", d.fixed_n_s_per_m, NonNegative)?;
-        check(
-            "damping.margin_fraction",
-            d.margin_fraction,
-            Between(0.0, 10.0),
-        )?;
-        check("damping.max_n_s_per_m", d.max_n_s_per_m, NonNegative)?;
-        check(
-            "damping.fd_position_m",
-            d.fd_position_m,
-            Between(1e-12, 1e-2),
-        )?;
-        check(
-            "damping.fd_velocity_m_per_s",
-            d.fd_velocity_m_per_s,
-            Between(1e-9, 1.0),
-        )?;
-        check(
-            "damping.operator_lower_bound_n_s_per_m",
-            d.operator_lower_bound_n_s_per_m,
-            Between(0.0, o.damping_n_s_per_m),
-        )?;
-        if self.coupling.max_iterations == 0 || self.coupling.max_iterations > 1000 {
-            return Err(ScenarioError::OutOfRange {
-                key: "coupling.max_iterations".into(),
-                value: self.coupling.max_iterations.to_string(),
-                allowed: "an integer in [1, 1000]".into(),
-            });
-        }
-        let v = &self.velocity;
-        check(
-            "velocity.observer_epsilon_s",
-            v.observer_epsilon_s,
-            Between(1e-6, 10.0),
-        )?;
-        check("velocity.observer_alpha1", v.observer_alpha1, Positive)?;
-        check("velocity.observer_alpha2", v.observer_alpha2, Positive)?;
-        let cl = &self.collect;
-        if cl.youngs_moduli_pa.is_empty() {
-            return Err(ScenarioError::OutOfRange {
-                key: "collect.youngs_moduli_pa".into(),
-                value: "[]".into(),
-                allowed: "a list of at least one Young's modulus [Pa]".into(),
-            });
-        }
-        for e in &cl.youngs_moduli_pa {
-            check("collect.youngs_moduli_pa", *e, Positive)?;
-        }
-        check("collect.depth_min_m", cl.depth_min_m, Between(0.0, 1e-6))?;
-        check(
-            "collect.depth_max_m",
-            cl.depth_max_m,
-            Between(cl.depth_min_m, 1e-6),
-        )?;
-        check(
-            "collect.speed_factor_min",
-            cl.speed_factor_min,
-            Between(1e-3, 1e3),
-        )?;
-        check(
-            "collect.speed_factor_max",
-            cl.speed_factor_max,
-            Between(cl.speed_factor_min, 1e3),
-        )?;
-        check(
-            "collect.duration_factor",
-            cl.duration_factor,
-            Between(0.01, 100.0),
-        )?;
-        check("collect.hold_s", cl.hold_s, Between(0.0, 100.0))?;
-        check(
-            "collect.validation_fraction",
-            cl.validation_fraction,
-            Between(0.0, 0.45),
-        )?;
-        check(
-            "collect.test_fraction",
-            cl.test_fraction,
-            Between(0.0, 0.45),
-        )?;
-        let st = &self.stability;
-        check("stability.energy_bound_j", st.energy_bound_j, Positive)?;
-        check(
-            "stability.oscillation_threshold_m_per_s",
-            st.oscillation_threshold_m_per_s,
-            Positive,
-        )?;
-        self.validate_realtime()
-    }
-
-    fn validate_realtime(&self) -> Result<(), ScenarioError> {
-        use Range::*;
-        let r = &self.realtime;
-        if r.listen.parse::<std::net::SocketAddr>().is_err() {
-            return Err(ScenarioError::OutOfRange {
-                key: "realtime.listen".into(),
-                value: format!("{:?}", r.listen),
-                allowed: "an IP address and port, e.g. 127.0.0.1:47000".into(),
-            });
-        }
-        let rate = self.sampling.rate_hz;
-        check(
-            "realtime.duration_s",
-            r.duration_s,
-            Between(1.0 / rate, 3600f64.min(1e7 / rate)),
-        )?;
-        check("realtime.max_force_n", r.max_force_n, Between(1e-9, 1e4))?;
-        check(
-            "realtime.max_force_step_n",
-            r.max_force_step_n,
-            Between(1e-12, 1e4),
-        )?;
-        check("realtime.ramp_in_s", r.ramp_in_s, Between(0.0, 3600.0))?;
-        let min_n = r.min_watchdog_periods();
-        if r.watchdog_periods < min_n || r.watchdog_periods > 1_000_000 {
-            return Err(ScenarioError::OutOfRange {
-                key: "realtime.watchdog_periods".into(),
-                value: r.watchdog_periods.to_string(),
-                allowed: format!(
-                    "an integer in [{min_n}, 1000000] (at least realtime.max_force_n / realtime.max_force_step_n, so the force can ramp to zero within it)"
-                ),
-            });
-        }
-        check(
-            "realtime.connect_timeout_s",
-            r.connect_timeout_s,
-            Between(1e-3, 86400.0),
-        )?;
-        check(
-            "realtime.deadline_offset_periods",
-            r.deadline_offset_periods,
-            Between(0.0, 0.999),
-        )?;
-        check("realtime.spin_s", r.spin_s, Between(0.0, 1.0 / rate))?;
+        check_sections!(self;
+            cantilever, tip_sample, stage, slave_controller, scaling, force_modification, device,
+            operator, task, sampling, environment, wall, curve, velocity, damping, coupling,
+            stability, collect, realtime,
+        );
         Ok(())
     }
 
@@ -1390,5 +1078,184 @@ mod tests {
         let e = Scenario::from_toml_str("[cantilever\nmass_kg = 1").unwrap_err();
         let m = e.to_string();
         assert!(!m.contains('\n') && m.contains("line 1"), "{m}");
+    }
+
+    /// The error of loading the defaults with one `--set`, as the key it names and its text.
+    fn rejection(o: &str) -> (String, String) {
+        match Scenario::load(None, &[o.to_string()]) {
+            Err(e @ ScenarioError::OutOfRange { .. }) => {
+                let ScenarioError::OutOfRange { ref key, .. } = e else {
+                    unreachable!()
+                };
+                (key.clone(), e.to_string())
+            }
+            Err(e) => (String::new(), format!("not OutOfRange: {e}")),
+            Ok(_) => (String::new(), "accepted".into()),
+        }
+    }
+
+    #[test]
+    fn every_key_of_the_defaults_is_validated_whatever_the_others_say() {
+        let defaults = toml::Table::try_from(Scenario::default()).unwrap();
+        let mut failures = Vec::new();
+        let mut checked = 0;
+        for (section, keys) in &defaults {
+            let toml::Value::Table(keys) = keys else {
+                panic!("{section} is not a section")
+            };
+            for (name, value) in keys {
+                let key = format!("{section}.{name}");
+                let bad: &[&str] = match value {
+                    toml::Value::Float(_) => &["nan", "inf", "-inf"],
+                    toml::Value::Integer(_) => &["0", "4294967295"],
+                    toml::Value::Array(_) => &["[nan]", "[]"],
+                    _ => continue,
+                };
+                for b in bad {
+                    checked += 1;
+                    let (named, text) = rejection(&format!("{key}={b}"));
+                    if named != key || !text.starts_with(&format!("{key} = ")) {
+                        failures.push(format!("{key}={b}: {text}"));
+                    }
+                }
+            }
+        }
+        assert!(failures.is_empty(), "{}", failures.join("\n"));
+        // 73 floats (3 values each), 2 integers and 1 list (2 values each).
+        assert_eq!(checked, 73 * 3 + 2 * 2 + 2);
+    }
+
+    #[test]
+    fn meniscus_rupture_is_checked_while_the_meniscus_is_off() {
+        assert_eq!(Scenario::default().tip_sample.surface_energy_j_per_m2, 0.0);
+        for v in ["nan", "1e-10", "1e-3"] {
+            let (key, text) = rejection(&format!("tip_sample.meniscus_rupture_m={v}"));
+            assert_eq!(key, "tip_sample.meniscus_rupture_m", "{v}: {text}");
+        }
+    }
+
+    #[test]
+    fn messages_of_every_kind_of_rule() {
+        let cases = [
+            (
+                "coupling.max_iterations=0",
+                "coupling.max_iterations = 0 is out of range: allowed an integer in [1, 1000]",
+            ),
+            (
+                "realtime.watchdog_periods=10",
+                "realtime.watchdog_periods = 10 is out of range: allowed an integer in \
+                 [24, 1000000] (at least realtime.max_force_n / realtime.max_force_step_n, so \
+                 the force can ramp to zero within it)",
+            ),
+            (
+                "environment.kind=curve",
+                "curve.file = \"\" is out of range: allowed the path of a CSV file when \
+                 environment.kind = \"curve\"",
+            ),
+            (
+                "collect.youngs_moduli_pa=[]",
+                "collect.youngs_moduli_pa = [] is out of range: allowed a list of at least one \
+                 Young's modulus [Pa]",
+            ),
+            (
+                "collect.youngs_moduli_pa=[1e9,-1]",
+                "collect.youngs_moduli_pa = -1 is out of range: allowed a finite number > 0",
+            ),
+            (
+                "realtime.listen=\"localhost\"",
+                "realtime.listen = \"localhost\" is out of range: allowed an IP address and \
+                 port, e.g. 127.0.0.1:47000",
+            ),
+            (
+                "tip_sample.initial_gap_m=5e-11",
+                "tip_sample.initial_gap_m = 0.00000000005 is out of range: allowed a finite \
+                 number in [0.0000000001, 0.000001]",
+            ),
+            (
+                "force_modification.k_e_max_n_per_m=1e-3",
+                "force_modification.k_e_max_n_per_m = 0.001 is out of range: allowed a finite \
+                 number >= 0.002000000000002",
+            ),
+            (
+                "sampling.max_substep_s=0.01",
+                "sampling.max_substep_s = 0.01 is out of range: allowed a finite number in \
+                 [0.0000000001, 0.001]",
+            ),
+            (
+                "damping.operator_lower_bound_n_s_per_m=6",
+                "damping.operator_lower_bound_n_s_per_m = 6 is out of range: allowed a finite \
+                 number in [0, 5]",
+            ),
+            (
+                "wall.damping_n_s_per_m=nan",
+                "wall.damping_n_s_per_m = NaN is out of range: allowed a finite number",
+            ),
+            (
+                "stage.stiffness_n_per_m=-1",
+                "stage.stiffness_n_per_m = -1 is out of range: allowed a finite number >= 0",
+            ),
+        ];
+        for (o, expected) in cases {
+            assert_eq!(rejection(o).1, expected, "{o}");
+        }
+    }
+
+    #[test]
+    fn defaults_are_the_documented_values() {
+        let s = Scenario::default();
+        // Paper, section 5.
+        assert_eq!(s.cantilever.mass_kg, 4.5e-11);
+        assert_eq!(s.cantilever.stiffness_n_per_m, 40.0);
+        assert_eq!(s.cantilever.damping_n_s_per_m, 6.3e-8);
+        assert_eq!(s.tip_sample.hamaker_j, 1e-19);
+        assert_eq!(s.tip_sample.tip_radius_m, 20e-9);
+        assert_eq!(s.tip_sample.intermolecular_distance_m, 1e-10);
+        assert_eq!(s.tip_sample.youngs_modulus_pa, 10e9);
+        assert_eq!(s.tip_sample.poisson_ratio, 0.2);
+        assert_eq!(s.tip_sample.initial_gap_m, 10e-9);
+        assert_eq!(s.stage.resonance_hz, 450.0);
+        assert_eq!(s.stage.quality_factor, 20.0);
+        assert_eq!(s.stage.stiffness_n_per_m, 1.0);
+        assert_eq!(s.stage.load, StageLoad::TipForce);
+        assert_eq!(s.slave_controller.gain_n_per_m, 150.0);
+        assert_eq!(s.scaling.position, 0.6e-6);
+        assert_eq!(s.scaling.force, 6e6);
+        let m = s.force_modification;
+        assert!(m.transparency && m.comfort_map);
+        assert_eq!(m.reference_penetration_m, 2.5e-9);
+        assert_eq!((m.k_min_n_per_m, m.k_max_n_per_m), (40.0, 200.0));
+        assert_eq!((m.k_e_min_n_per_m, m.k_e_max_n_per_m), (2e-3, 2e3));
+        assert_eq!(s.sampling.rate_hz, 1000.0);
+        assert_eq!(s.collect.youngs_moduli_pa, vec![10e9, 1e9]);
+        // Ours, with the reasons in the docs.
+        assert_eq!(s.tip_sample.surface_energy_j_per_m2, 0.0);
+        assert_eq!(s.tip_sample.meniscus_rupture_m, 2e-9);
+        assert_eq!(s.device.mass_kg, 0.075);
+        assert_eq!(s.device.encoder_step_m, 10e-6);
+        assert_eq!(s.velocity.method, VelocityMethod::BackwardDifference);
+        assert_eq!(s.velocity.observer_epsilon_s, 1.5e-3);
+        assert_eq!(s.damping.mode, DampingMode::None);
+        assert_eq!(s.curve.position_column, "position_m");
+        assert_eq!(s.realtime.listen, "127.0.0.1:47000");
+        assert_eq!(s.realtime.watchdog_periods, 50);
+    }
+
+    #[test]
+    fn toml_text_lists_every_section_and_enums_in_kebab_case() {
+        let text = Scenario::default().to_toml_string();
+        let defaults = toml::Table::try_from(Scenario::default()).unwrap();
+        assert_eq!(defaults.len(), 19);
+        for section in defaults.keys() {
+            let header = format!("\n[{section}]\n");
+            assert!(format!("\n{text}").contains(&header), "{section}");
+        }
+        for line in [
+            "load = \"tip-force\"",
+            "method = \"backward-difference\"",
+            "mode = \"none\"",
+            "kind = \"afm\"",
+        ] {
+            assert!(text.contains(line), "{line}");
+        }
     }
 }
