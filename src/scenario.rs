@@ -42,6 +42,9 @@ pub enum ScenarioError {
         /// The allowed range, in words.
         allowed: String,
     },
+    /// The scenario could not be written as TOML.
+    #[error("cannot write the scenario as TOML: {0}")]
+    Write(#[from] toml::ser::Error),
 }
 
 /// One scenario section from one list: each field with its doc (unit and source), its default
@@ -834,8 +837,7 @@ impl Scenario {
 
     /// This scenario with `section.key=value` overrides applied, validated.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ScenarioError> {
-        let mut table = toml::Table::try_from(self)
-            .map_err(|e| ScenarioError::Parse(format!("internal: {e}")))?;
+        let mut table = toml::Table::try_from(self)?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -871,8 +873,8 @@ impl Scenario {
     }
 
     /// The scenario as TOML text (every parameter, resolved).
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
+    pub fn to_toml_string(&self) -> Result<String, ScenarioError> {
+        Ok(toml::to_string(self)?)
     }
 }
 
@@ -903,8 +905,7 @@ fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), ScenarioError>
             "--set {o}: expected section.key=value, with a section such as cantilever or task"
         )));
     };
-    let defaults = toml::Table::try_from(Scenario::default())
-        .map_err(|e| ScenarioError::Override(format!("internal: {e}")))?;
+    let defaults = toml::Table::try_from(Scenario::default())?;
     let Some(toml::Value::Table(sec)) = defaults.get(section) else {
         let sections: Vec<&str> = defaults.keys().map(String::as_str).collect();
         return Err(ScenarioError::Override(format!(
@@ -963,7 +964,7 @@ mod tests {
     fn defaults_validate_and_round_trip() {
         let s = Scenario::default();
         s.validate().unwrap();
-        let text = s.to_toml_string();
+        let text = s.to_toml_string().unwrap();
         let back = Scenario::from_toml_str(&text).unwrap();
         assert_eq!(s, back);
     }
@@ -1242,7 +1243,7 @@ mod tests {
 
     #[test]
     fn toml_text_lists_every_section_and_enums_in_kebab_case() {
-        let text = Scenario::default().to_toml_string();
+        let text = Scenario::default().to_toml_string().unwrap();
         let defaults = toml::Table::try_from(Scenario::default()).unwrap();
         assert_eq!(defaults.len(), 19);
         for section in defaults.keys() {
