@@ -14,7 +14,7 @@ fn bad_scenarios_and_overrides() {
         ("[cantilever]\nmass_kg = \"heavy\"", &["cantilever.mass_kg"]),
         (
             "[cantilever]\nmass_kg = 0.0",
-            &["cantilever.mass_kg", "0", "> 0"],
+            &["cantilever.mass_kg", "0", "[1e-60, 1e60]"],
         ),
         ("[device]\nmass_kg = -1.0", &["device.mass_kg", "-1"]),
         (

@@ -687,21 +687,38 @@ enum Range {
     Any,
 }
 
+/// Smallest magnitude of a non-zero parameter. Below it the numerics leave the normal floating
+/// point range: a subnormal damping puts a pole at a frequency whose logarithmic grid has no
+/// representable lower end, products of two parameters underflow to 0 and quotients overflow.
+/// No block of this model has a physical parameter within 40 decades of it (the smallest,
+/// the Hamaker constant, is about 1e-19 J).
+pub const MIN_MAGNITUDE: f64 = 1e-60;
+/// Largest magnitude of a parameter: products of a few parameters stay finite.
+pub const MAX_MAGNITUDE: f64 = 1e60;
+
 impl fmt::Display for Range {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (lo, hi) = (MIN_MAGNITUDE, MAX_MAGNITUDE);
         match self {
-            Positive => write!(f, "a finite number > 0"),
-            NonNegative => write!(f, "a finite number >= 0"),
+            Positive => write!(f, "a finite number in [{lo:e}, {hi:e}]"),
+            NonNegative => write!(f, "0 or a finite number in [{lo:e}, {hi:e}]"),
+            // the magnitude floor only matters when the range reaches across it
+            Between(a, b) if *a < lo && *b > -lo => write!(
+                f,
+                "a finite number in [{a}, {b}], 0 or of magnitude at least {lo:e}"
+            ),
             Between(a, b) => write!(f, "a finite number in [{a}, {b}]"),
-            AtLeast(a) => write!(f, "a finite number >= {a}"),
-            Any => write!(f, "a finite number"),
+            AtLeast(a) => write!(f, "a finite number in [{a}, {hi:e}]"),
+            Any => write!(f, "0 or a finite number of magnitude in [{lo:e}, {hi:e}]"),
         }
     }
 }
 
 impl Range {
     fn holds(&self, v: f64) -> bool {
+        let magnitude = v == 0.0 || (MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v.abs());
         v.is_finite()
+            && magnitude
             && match self {
                 Positive => v > 0.0,
                 NonNegative => v >= 0.0,
@@ -714,7 +731,13 @@ impl Range {
 
 impl Rule<f64> for Range {
     fn violation(&self, &v: &f64) -> Option<(String, String)> {
-        (!self.holds(v)).then(|| (format!("{v}"), self.to_string()))
+        // exponent form for the values the magnitude bounds exclude (no 300-digit decimals)
+        let shown = if v != 0.0 && !(MIN_MAGNITUDE..=MAX_MAGNITUDE).contains(&v.abs()) {
+            format!("{v:e}")
+        } else {
+            format!("{v}")
+        };
+        (!self.holds(v)).then(|| (shown, self.to_string()))
     }
 }
 
@@ -999,7 +1022,7 @@ mod tests {
         let e = Scenario::load(None, &["cantilever.mass_kg=-1".into()]).unwrap_err();
         let m = e.to_string();
         assert!(
-            m.contains("cantilever.mass_kg") && m.contains("-1") && m.contains("> 0"),
+            m.contains("cantilever.mass_kg") && m.contains("-1") && m.contains("[1e-60, 1e60]"),
             "{m}"
         );
         let e = Scenario::load(None, &["sampling.rate_hz=20000".into()]).unwrap_err();
@@ -1162,7 +1185,8 @@ mod tests {
             ),
             (
                 "collect.youngs_moduli_pa=[1e9,-1]",
-                "collect.youngs_moduli_pa = -1 is out of range: allowed a finite number > 0",
+                "collect.youngs_moduli_pa = -1 is out of range: allowed a finite number in \
+                 [1e-60, 1e60]",
             ),
             (
                 "realtime.listen=\"localhost\"",
@@ -1177,7 +1201,7 @@ mod tests {
             (
                 "force_modification.k_e_max_n_per_m=1e-3",
                 "force_modification.k_e_max_n_per_m = 0.001 is out of range: allowed a finite \
-                 number >= 0.002000000000002",
+                 number in [0.002000000000002, 1e60]",
             ),
             (
                 "sampling.max_substep_s=0.01",
@@ -1187,15 +1211,32 @@ mod tests {
             (
                 "damping.operator_lower_bound_n_s_per_m=6",
                 "damping.operator_lower_bound_n_s_per_m = 6 is out of range: allowed a finite \
-                 number in [0, 5]",
+                 number in [0, 5], 0 or of magnitude at least 1e-60",
             ),
             (
                 "wall.damping_n_s_per_m=nan",
-                "wall.damping_n_s_per_m = NaN is out of range: allowed a finite number",
+                "wall.damping_n_s_per_m = NaN is out of range: allowed 0 or a finite number of \
+                 magnitude in [1e-60, 1e60]",
             ),
             (
                 "stage.stiffness_n_per_m=-1",
-                "stage.stiffness_n_per_m = -1 is out of range: allowed a finite number >= 0",
+                "stage.stiffness_n_per_m = -1 is out of range: allowed 0 or a finite number in \
+                 [1e-60, 1e60]",
+            ),
+            (
+                "device.damping_n_s_per_m=5e-324",
+                "device.damping_n_s_per_m = 5e-324 is out of range: allowed 0 or a finite \
+                 number in [1e-60, 1e60]",
+            ),
+            (
+                "tip_sample.hamaker_j=1e61",
+                "tip_sample.hamaker_j = 1e61 is out of range: allowed 0 or a finite number in \
+                 [1e-60, 1e60]",
+            ),
+            (
+                "tip_sample.poisson_ratio=-1e-300",
+                "tip_sample.poisson_ratio = -1e-300 is out of range: allowed a finite number in \
+                 [-1, 0.4999], 0 or of magnitude at least 1e-60",
             ),
         ];
         for (o, expected) in cases {

@@ -16,6 +16,15 @@ use super::poly::horner;
 use super::{Domain, Tf};
 use crate::passivity::error::{PassivityError, Result};
 
+/// Largest [`NyquistOptions::points_per_decade`]: with [`MAX_DECADES`] it bounds the grid.
+pub const MAX_POINTS_PER_DECADE: usize = 10_000;
+/// Most decades the grid spans, whatever the blocks' scales.
+pub const MAX_DECADES: i32 = 60;
+/// Lowest and highest grid frequencies [rad/s]: normal floating-point numbers with room for
+/// the products of the evaluation.
+const GRID_BOTTOM: f64 = 1e-300;
+const GRID_TOP: f64 = 1e300;
+
 /// Options of the frequency grid used by the passivity indices.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct NyquistOptions {
@@ -51,11 +60,11 @@ pub struct FrequencyIndex {
 impl Tf {
     /// The ISP (`osp == false`) or OSP index: minimum over the grid, refined.
     pub(super) fn index(&self, opts: &NyquistOptions, osp: bool) -> Result<FrequencyIndex> {
-        if opts.points_per_decade < 2 {
+        if !(2..=MAX_POINTS_PER_DECADE).contains(&opts.points_per_decade) {
             return Err(PassivityError::InvalidParameter {
                 name: "points_per_decade",
                 value: opts.points_per_decade as f64,
-                allowed: ">= 2",
+                allowed: "an integer in [2, 10000]",
             });
         }
         if !(opts.decades_beyond.is_finite() && opts.decades_beyond >= 0.0) {
@@ -200,11 +209,17 @@ impl Tf {
                 hi = wn;
             }
         }
-        // Keep the grid finite for absurdly scaled blocks: at most 60 decades.
-        hi = hi.min(1e300);
-        lo = lo.max(hi * 1e-60);
-        let decades = (hi / lo).log10();
-        let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(2);
+        // Keep the grid finite for absurdly scaled blocks (a subnormal pole underflows `lo`
+        // to 0, which would ask for infinitely many points): both ends normal numbers, at
+        // least one and at most MAX_DECADES decades apart, so the grid has at most
+        // MAX_DECADES * MAX_POINTS_PER_DECADE + 1 points.
+        hi = if hi.is_finite() { hi } else { GRID_TOP };
+        hi = hi.clamp(GRID_BOTTOM * 10.0, GRID_TOP);
+        lo = if lo.is_finite() { lo } else { GRID_BOTTOM };
+        lo = lo.clamp((hi / 10f64.powi(MAX_DECADES)).max(GRID_BOTTOM), hi / 10.0);
+        let decades = (hi / lo).log10().clamp(1.0, MAX_DECADES as f64);
+        let n = ((decades * opts.points_per_decade as f64).ceil() as usize)
+            .clamp(2, MAX_DECADES as usize * MAX_POINTS_PER_DECADE);
         let mut grid: Vec<f64> = (0..=n)
             .map(|i| lo * 10f64.powf(decades * i as f64 / n as f64))
             .collect();
@@ -224,6 +239,9 @@ impl Tf {
     }
 }
 
+/// Most golden-section steps of one refinement.
+const GOLDEN_SECTION_STEPS: usize = 200;
+
 /// Golden-section search of the minimum of `f` over `[a, b]` in `log w`. Returns `(w, f(w))`.
 fn golden_section_log(f: &impl Fn(f64) -> Option<f64>, a: f64, b: f64, tol: f64) -> (f64, f64) {
     let g = |lw: f64| f(lw.exp()).unwrap_or(f64::INFINITY);
@@ -232,7 +250,8 @@ fn golden_section_log(f: &impl Fn(f64) -> Option<f64>, a: f64, b: f64, tol: f64)
     let mut x1 = hi - inv_phi * (hi - lo);
     let mut x2 = lo + inv_phi * (hi - lo);
     let (mut f1, mut f2) = (g(x1), g(x2));
-    for _ in 0..200 {
+    // bound: 200 golden-section steps shrink the bracket by 0.618^200 ~ 1e-42
+    for _ in 0..GOLDEN_SECTION_STEPS {
         if hi - lo <= tol {
             break;
         }
@@ -254,5 +273,41 @@ fn golden_section_log(f: &impl Fn(f64) -> Option<f64>, a: f64, b: f64, tol: f64)
         (x1.exp(), f1)
     } else {
         (x2.exp(), f2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Tf;
+
+    /// OSP index of 1 / (m s + b) is b at every frequency; the grid stays bounded however far
+    /// the pole -b/m lies from 1 rad/s (a subnormal b used to ask for usize::MAX points).
+    #[test]
+    fn extreme_poles_give_a_bounded_grid_and_the_exact_index() {
+        for (m, b) in [
+            (0.075, 5e-324),
+            (0.075, 1e-310),
+            (1e-300, 1e-300),
+            (1e300, 1e-300),
+            (1e-300, 1e300),
+            (0.075, 1e200),
+        ] {
+            let tf = Tf::mass_damper(m, b).unwrap();
+            let grid = tf.grid(&tf.poles().unwrap(), &[], &Default::default());
+            assert!(
+                grid.len() <= 6002,
+                "m {m:e}, b {b:e}: {} points",
+                grid.len()
+            );
+            assert!(
+                grid.iter().all(|w| w.is_finite() && *w > 0.0),
+                "{m:e} {b:e}"
+            );
+            let v = tf.osp_index().unwrap().value;
+            assert!(
+                (v - b).abs() <= 1e-9 * b.max(f64::MIN_POSITIVE),
+                "m {m:e}, b {b:e}: rho {v:e}"
+            );
+        }
     }
 }
