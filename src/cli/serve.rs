@@ -80,7 +80,8 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .context("writing outputs")
         .map_err(failed)?;
     println!("{rec} -> {}", a.out.display());
-    if let Some(f) = &rec.summary.fault {
+    if rec.summary.faulted {
+        let f = rec.summary.fault.as_deref().unwrap_or("no reason recorded");
         return Err(failed(anyhow::anyhow!(
             "session faulted: {f} (outputs written)"
         )));

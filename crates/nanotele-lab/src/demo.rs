@@ -19,7 +19,7 @@ use crate::experiment::force_curve::force_curve;
 use crate::experiment::learn::{self, Evaluation, Inputs, LearnError, TrainRequest};
 use crate::experiment::velocity_study;
 use crate::figure::{Figure, render};
-use crate::output::{OutputError, write_csv, write_json};
+use crate::output::{OutputError, Reported, write_csv, write_json};
 use crate::report::html::{
     CaseRow, DemoPage, EnvironmentSection, FigureRef, MarginSection, MaterialSection, NetworkRow,
     write_page,
@@ -835,20 +835,20 @@ fn case_row(c: &CaseResult) -> CaseRow {
 }
 
 fn network_row(n: &NetworkResult) -> NetworkRow {
-    let pct = |v: f64| format!("{:.2} %", 100.0 * v);
+    let pct = |v: &Reported| v.show(0, |v| format!("{:.2} %", 100.0 * v));
     let phase = |name: &str| {
         n.evaluation
             .phases
             .iter()
             .find(|p| p.phase == name)
-            .map_or("-".into(), |p| pct(p.normalised_rms))
+            .map_or("-".into(), |p| pct(&p.normalised_rms))
     };
     NetworkRow {
         name: format!("{}, {}", n.material, n.inputs),
         hidden: "10".into(),
         epochs: n.epochs.to_string(),
         stop: n.stop.clone(),
-        overall: pct(n.evaluation.overall.normalised_rms),
+        overall: pct(&n.evaluation.overall.normalised_rms),
         free: phase("free-motion"),
         vdw: phase("van-der-waals"),
         contact: phase("contact"),
@@ -887,10 +887,13 @@ pub fn table(summary: &DemoSummary) -> String {
     }
     for n in &summary.networks {
         t += &format!(
-            "network {} {}: test NRMSE {:.2} % ({} epochs, {})\n",
+            "network {} {}: test NRMSE {} ({} epochs, {})\n",
             n.material,
             n.inputs,
-            100.0 * n.evaluation.overall.normalised_rms,
+            n.evaluation
+                .overall
+                .normalised_rms
+                .show(0, |v| format!("{:.2} %", 100.0 * v)),
             n.epochs,
             n.stop
         );

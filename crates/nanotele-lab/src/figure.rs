@@ -89,6 +89,39 @@ fn tick(v: f64) -> String {
     }
 }
 
+/// Largest magnitude drawn: larger finite values are drawn at this bound. Axis ranges stay
+/// finite (their width never overflows) and plotters' key-point search, which steps through
+/// the range in decimal units, takes a bounded number of steps.
+pub const PLOT_LIMIT: f64 = 1e100;
+
+/// Narrowest axis relative to its magnitude: a range of a few ulps at 1e300 would make the
+/// key-point search step by less than an ulp, that is, never advance.
+const MIN_RELATIVE_WIDTH: f64 = 1e-9;
+
+/// A point as drawn: `None` if not finite, else clamped to [`PLOT_LIMIT`].
+fn plotted((x, y): (f64, f64)) -> Option<(f64, f64)> {
+    (x.is_finite() && y.is_finite()).then(|| {
+        (
+            x.clamp(-PLOT_LIMIT, PLOT_LIMIT),
+            y.clamp(-PLOT_LIMIT, PLOT_LIMIT),
+        )
+    })
+}
+
+/// The axis range for data in `[lo, hi]` (finite, within [`PLOT_LIMIT`]) with `pad` of its
+/// width added at both ends; data without spread (less than 1e-9 of its magnitude) gets one
+/// unit, or that minimum width if larger, beside it.
+fn axis(lo: f64, hi: f64, pad: f64) -> (f64, f64) {
+    let magnitude = lo.abs().max(hi.abs());
+    let min_width = (MIN_RELATIVE_WIDTH * magnitude).max(1e-300);
+    if hi - lo < min_width {
+        let w = min_width.max(1.0);
+        return if pad > 0.0 { (lo - w, lo + w) } else { (lo, lo + w) };
+    }
+    let p = pad * (hi - lo);
+    (lo - p, hi + p)
+}
+
 /// Size of the figures [px].
 pub const SIZE: (u32, u32) = (960, 540);
 
@@ -104,14 +137,14 @@ where
         .series
         .iter()
         .flat_map(|s| s.points.iter())
-        .filter(|p| p.0.is_finite() && p.1.is_finite());
+        .filter_map(|&p| plotted(p));
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for &(x, y) in pts {
+    for (x, y) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(y);
@@ -120,15 +153,8 @@ where
     if !(x0.is_finite() && y0.is_finite()) {
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
-    if x1 <= x0 {
-        x1 = x0 + 1.0;
-    }
-    let pad = 0.05 * (y1 - y0).abs().max(1e-300);
-    let (y0, y1) = if y1 > y0 {
-        (y0 - pad, y1 + pad)
-    } else {
-        (y0 - 1.0, y0 + 1.0)
-    };
+    let (x0, x1) = axis(x0, x1, 0.0);
+    let (y0, y1) = axis(y0, y1, 0.05);
     let mut chart = ChartBuilder::on(&root)
         .caption(&fig.title, ("sans-serif", 22))
         .margin(12)
@@ -168,10 +194,7 @@ where
         let c = LINE[i % LINE.len()];
         chart
             .draw_series(LineSeries::new(
-                s.points
-                    .iter()
-                    .copied()
-                    .filter(|p| p.0.is_finite() && p.1.is_finite()),
+                s.points.iter().filter_map(|&p| plotted(p)),
                 c.stroke_width(2),
             ))
             .map_err(|e| e.to_string())?
@@ -201,11 +224,18 @@ pub fn render(fig: &Figure, dir: &Path) -> Result<(PathBuf, PathBuf), OutputErro
         detail,
     };
     let tmp = dir.join(format!(".{}.partial.png", fig.name));
-    draw(fig, BitMapBackend::new(&tmp, SIZE).into_drawing_area()).map_err(|e| enc(&png, e))?;
-    std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
-        path: png.display().to_string(),
-        source,
-    })?;
+    let drawn = draw(fig, BitMapBackend::new(&tmp, SIZE).into_drawing_area())
+        .map_err(|e| enc(&png, e))
+        .and_then(|()| {
+            std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
+                path: png.display().to_string(),
+                source,
+            })
+        });
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    drawn?;
     let mut text = String::new();
     draw(
         fig,
@@ -267,5 +297,52 @@ mod tests {
         let text = std::fs::read_to_string(&svg).unwrap();
         assert!(text.contains("<svg") && text.contains("force [N]") && text.contains("contact"));
         assert!(!dir.join(".t.partial.png").exists());
+    }
+
+    /// Figures of finite but extreme data finish (they used to spin forever in plotters'
+    /// key-point search) and leave no temporary file.
+    #[test]
+    fn extreme_finite_data_renders_in_bounded_time() {
+        let cases: Vec<Vec<(f64, f64)>> = vec![
+            (0..50)
+                .map(|i| (i as f64, if i % 2 == 0 { 1e308 } else { -1e308 }))
+                .collect(),
+            (0..50).map(|i| (1e300 * (1.0 + i as f64 * 1e-16), 1.0)).collect(),
+            (0..50).map(|i| (i as f64, 1e-300 * (1.0 + i as f64))).collect(),
+            (0..50).map(|i| (i as f64 * 1e-310, f64::MAX)).collect(),
+            vec![(f64::MAX, -f64::MAX), (-f64::MAX, f64::MAX)],
+        ];
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().to_path_buf();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for (k, points) in cases.into_iter().enumerate() {
+                let fig = Figure {
+                    name: format!("x{k}"),
+                    title: "extreme".into(),
+                    x_label: "x".into(),
+                    y_label: "y".into(),
+                    series: vec![Series {
+                        label: "s".into(),
+                        points,
+                    }],
+                    spans: vec![],
+                    caption: String::new(),
+                };
+                let _ = tx.send(render(&fig, &path).map(|_| k));
+            }
+        });
+        for k in 0..5 {
+            let r = rx
+                .recv_timeout(std::time::Duration::from_secs(60))
+                .unwrap_or_else(|_| panic!("case {k} still drawing after 60 s"));
+            assert_eq!(r.unwrap(), k);
+        }
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
     }
 }

@@ -30,6 +30,47 @@ pub enum OutputError {
     },
 }
 
+/// A reported number: finite, or undefined with the reason. In JSON the number itself, or
+/// `{"undefined": "why"}` (never a bare `null`, which is what a JSON writer makes of NaN).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Reported {
+    /// A finite value.
+    Value(f64),
+    /// No finite value exists.
+    Undefined {
+        /// Why.
+        undefined: String,
+    },
+}
+
+impl Reported {
+    /// `v` if it is finite, else undefined for the reason `why` gives.
+    pub fn of(v: f64, why: impl FnOnce() -> String) -> Self {
+        if v.is_finite() {
+            Self::Value(v)
+        } else {
+            Self::Undefined { undefined: why() }
+        }
+    }
+
+    /// The value, if defined.
+    pub fn value(&self) -> Option<f64> {
+        match self {
+            Self::Value(v) => Some(*v),
+            Self::Undefined { .. } => None,
+        }
+    }
+
+    /// `show(value)`, or "undefined" padded to the same `width`.
+    pub fn show(&self, width: usize, show: impl Fn(f64) -> String) -> String {
+        match self {
+            Self::Value(v) => format!("{:>width$}", show(*v)),
+            Self::Undefined { .. } => format!("{:>width$}", "undefined"),
+        }
+    }
+}
+
 /// Write `path` atomically: `fill` writes into a temporary file next to it, which is renamed
 /// over `path` only when `fill` succeeded.
 pub fn write_atomic(

@@ -38,10 +38,11 @@ pub struct RecordIndices {
     pub dt: f64,
     /// Number of samples.
     pub samples: usize,
-    /// OSP index rho (None when y is zero throughout).
-    pub osp: Option<DataIndex>,
-    /// ISP index phi (None when u is zero throughout).
-    pub isp: Option<DataIndex>,
+    /// OSP index rho, or why it is undefined (y zero throughout, or a bound out of the
+    /// floating-point range).
+    pub osp: Result<DataIndex, String>,
+    /// ISP index phi, or why it is undefined (u zero throughout, or a bound out of range).
+    pub isp: Result<DataIndex, String>,
 }
 
 impl fmt::Display for RecordIndices {
@@ -53,7 +54,7 @@ impl fmt::Display for RecordIndices {
         )?;
         for (name, idx) in [("OSP rho", &self.osp), ("ISP phi", &self.isp)] {
             match idx {
-                Some(d) => writeln!(
+                Ok(d) => writeln!(
                     f,
                     "{name} = {:.6e} (window samples {}..{}, critical sample {}, W0 = {:e} J){}",
                     d.value,
@@ -67,7 +68,7 @@ impl fmt::Display for RecordIndices {
                         ""
                     }
                 )?,
-                None => writeln!(f, "{name}: undefined (signal zero over the window)")?,
+                Err(why) => writeln!(f, "{name}: undefined ({why})")?,
             }
         }
         Ok(())
@@ -126,9 +127,10 @@ pub fn indices_from_csv(
         initial_storage_bound_j: initial_storage_j,
         window: None,
     };
+    use nanotele_core::passivity::PassivityError::{NonFiniteIndex, ZeroSignal};
     let soft = |r: nanotele_core::passivity::Result<DataIndex>| match r {
-        Ok(d) => Ok(Some(d)),
-        Err(nanotele_core::passivity::PassivityError::ZeroSignal { .. }) => Ok(None),
+        Ok(d) => Ok(Ok(d)),
+        Err(e @ (ZeroSignal { .. } | NonFiniteIndex { .. })) => Ok(Err(e.to_string())),
         Err(source) => Err(RecordError::Index {
             path: p.clone(),
             source,

@@ -25,8 +25,10 @@ pub enum TableError {
         /// Columns present.
         available: String,
     },
-    /// A value is not a finite number.
-    #[error("{path}, data row {row}, column `{column}`: `{value}` is not a finite number")]
+    /// A value is not a finite number of magnitude at most [`MAX_MAGNITUDE`].
+    #[error(
+        "{path}, data row {row}, column `{column}`: `{value}` is not a finite number of magnitude at most 1e100"
+    )]
     NotFinite {
         /// Path.
         path: String,
@@ -37,6 +39,16 @@ pub enum TableError {
         /// Text found.
         value: String,
     },
+}
+
+/// Largest magnitude of a value in a table or a dataset. Larger finite values (a column
+/// alternating +-1e308) make differences, squares and plot axes leave the floating-point range;
+/// no recorded quantity of this model comes near it.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+/// Whether `v` is finite and of magnitude at most [`MAX_MAGNITUDE`].
+pub fn within_magnitude(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_MAGNITUDE
 }
 
 /// Read the named columns of `path` as finite numbers, one vector per name, in the order given.
@@ -67,7 +79,7 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, TableE
         for (c, &j) in index.iter().enumerate() {
             let s = rec.get(j).unwrap_or("").trim();
             match s.parse::<f64>() {
-                Ok(v) if v.is_finite() => cols[c].push(v),
+                Ok(v) if within_magnitude(v) => cols[c].push(v),
                 _ => {
                     return Err(TableError::NotFinite {
                         path: p.clone(),

@@ -44,18 +44,18 @@ fn phase(e: &Evaluation, p: EvalPhase) -> f64 {
     e.phases
         .iter()
         .find(|r| r.phase == p.name())
-        .map(|r| r.normalised_rms)
+        .and_then(|r| r.normalised_rms.value())
         .unwrap_or(f64::NAN)
 }
 
 fn table(name: &str, e: &Evaluation) {
-    eprintln!("{name}: all {:.3} %", 100.0 * e.overall.normalised_rms);
+    eprintln!("{name}: all {:.3} %", 100.0 * e.overall.normalised_rms.value().unwrap_or(f64::NAN));
     for r in &e.phases {
         eprintln!(
             "  {:24} {:6} samples {:.3} %",
             r.phase,
             r.samples,
-            100.0 * r.normalised_rms
+            100.0 * r.normalised_rms.value().unwrap_or(f64::NAN)
         );
     }
 }
@@ -73,9 +73,9 @@ fn position_velocity_network_fits_held_out_runs_and_wins_on_adhesion() {
     }
     let (po, pv) = (&evals[0], &evals[1]);
     assert!(
-        pv.overall.normalised_rms < 0.05,
+        pv.overall.normalised_rms.value().expect("defined") < 0.05,
         "position-velocity NRMSE {}",
-        pv.overall.normalised_rms
+        pv.overall.normalised_rms.value().expect("defined")
     );
     let adhesion = EvalPhase::AdhesionOnRetraction;
     assert!(

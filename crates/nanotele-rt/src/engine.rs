@@ -532,6 +532,14 @@ impl<E: Environment> Engine<E> {
                     .position(|r| r.loop_force_n.is_nan())
                     .unwrap_or(0)
             )),
+            (Some(EndReason::Environment), None, _) => Some(format!(
+                "the loop gave a non-finite force at period {}",
+                rows.iter()
+                    .position(|r| !r.loop_force_n.is_finite())
+                    .map_or("(unknown)".into(), |p| p.to_string())
+            )),
+            // a faulted session always says why (docs/protocol.md)
+            _ if faulted => Some(format!("faulted by the safety layer (end: {end:?})")),
             _ => None,
         };
         let mut max_step = 0.0f64;

@@ -488,3 +488,62 @@ fn phase_tracking_corrects_a_late_first_packet() {
     );
     assert!(rt.rows[..300].iter().all(|r| r.fresh));
 }
+
+/// An environment whose force turns NaN after `after` steps without reporting an error (what
+/// an overflowing curve table did).
+struct TurnsNan {
+    steps: usize,
+    after: usize,
+}
+
+impl nanotele_core::environment::Environment for TurnsNan {
+    fn step(
+        &mut self,
+        _x: f64,
+        _v: f64,
+    ) -> Result<f64, nanotele_core::environment::EnvironmentError> {
+        self.steps += 1;
+        Ok(if self.steps > self.after { f64::NAN } else { 0.0 })
+    }
+    fn probe(&self, _x: f64, _v: f64) -> f64 {
+        0.0
+    }
+    fn penetration(&self) -> f64 {
+        -1.0
+    }
+    fn record(&self) -> nanotele_core::environment::EnvironmentRecord {
+        nanotele_core::environment::EnvironmentRecord::empty(0.0, 1.0)
+    }
+}
+
+#[test]
+fn a_non_finite_force_faults_the_session_and_names_the_fault() {
+    let s = neutral(&["task.duration_s=0.2"]);
+    let clock = Rc::new(MockClock::at(0));
+    let mut t = MemoryTransport::new(clock.clone());
+    let p = period_ns(&s);
+    for k in 0..200u64 {
+        t.deliver(START_NS + k * p, driver(), state(k, 0.0));
+    }
+    let mut engine = Engine::new(&s, TurnsNan { steps: 0, after: 50 });
+    let outcome = run(
+        &mut engine,
+        &*clock,
+        &mut t,
+        RunnerTiming::new(&s),
+        &AtomicBool::new(false),
+    );
+    assert!(matches!(outcome, RunOutcome::Finished), "{outcome:?}");
+    let rt = engine.finish(
+        None,
+        TimingContext {
+            spin_s: 0.0,
+            timer_slack_ns: None,
+            clock: "mock".into(),
+        },
+    );
+    assert!(rt.summary.faulted && !rt.summary.complete);
+    let fault = rt.summary.fault.as_deref().expect("a faulted session names its fault");
+    assert!(fault.contains("non-finite") && fault.contains("50"), "{fault}");
+    assert!(rt.rows.iter().all(|r| r.device_force_n.is_finite()));
+}

@@ -152,6 +152,16 @@ fn index_from_data(
         weighted += w * w * dt;
         if weighted > 0.0 {
             let bound = (supply + w0) / weighted;
+            if !bound.is_finite() {
+                // a NaN would never compare below the best so far: refuse rather than skip
+                return Err(PassivityError::NonFiniteIndex {
+                    sample: k,
+                    value: bound,
+                    supply,
+                    initial_storage: w0,
+                    weighted,
+                });
+            }
             if best.is_none_or(|(b, _)| bound < b) {
                 best = Some((bound, k));
             }

@@ -116,6 +116,23 @@ pub enum PassivityError {
         /// Name of the all-zero series.
         series: &'static str,
     },
+    /// The bound `(A_k + W0) / B_k` of the index is not a finite number at some sample (a
+    /// huge `W0` against a small weighted energy, or sums of huge data that overflow).
+    #[error(
+        "the index bound (A + W0) / B at sample {sample} leaves the floating-point range (A = {supply:e} J, W0 = {initial_storage:e} J, B = {weighted:e}); no finite index"
+    )]
+    NonFiniteIndex {
+        /// Sample where the bound left the floating-point range.
+        sample: usize,
+        /// The bound found there.
+        value: f64,
+        /// Running supply `A_k`.
+        supply: f64,
+        /// The initial storage bound `W0`.
+        initial_storage: f64,
+        /// Running weighted energy `B_k`.
+        weighted: f64,
+    },
     /// A window of samples does not fit the data.
     #[error(
         "window {start}..{end} does not fit {len} samples (need start < end <= len, end - start >= 2)"

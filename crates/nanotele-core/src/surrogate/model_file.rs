@@ -80,8 +80,8 @@ pub enum ModelFileError {
         /// The `version` field found (as text).
         found: String,
     },
-    /// A weight that is not a finite number.
-    #[error("weight {index} is {found}; weights must be finite numbers")]
+    /// A weight that is not a finite number of magnitude at most [`MAX_MAGNITUDE`].
+    #[error("weight {index} is {found}; weights must be finite numbers of magnitude at most 1e100")]
     NonFiniteWeight {
         /// Index in `weights`.
         index: usize,
@@ -284,6 +284,15 @@ impl TrainingMeta {
     }
 }
 
+/// Largest magnitude of a weight or a range limit that a model file may hold. A network
+/// with larger numbers gives forces whose squares, sums and plots leave the floating-point
+/// range; trained networks on normalised data have weights of order 1 to 100.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+fn within_magnitude(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_MAGNITUDE
+}
+
 /// The document stored in a model file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -474,7 +483,7 @@ impl ModelFile {
         }
         if let Some(weights) = value.get("weights").and_then(|w| w.as_array()) {
             for (index, w) in weights.iter().enumerate() {
-                if !w.as_f64().is_some_and(f64::is_finite) {
+                if !w.as_f64().is_some_and(within_magnitude) {
                     return Err(ModelFileError::NonFiniteWeight {
                         index,
                         found: w.to_string(),
@@ -488,6 +497,23 @@ impl ModelFile {
                 path: e.path().to_string(),
                 message: e.inner().to_string(),
             })?;
+        for (c, at) in file
+            .inputs
+            .iter()
+            .zip((0..).map(|i| format!("inputs[{i}]")))
+            .chain(std::iter::once((&file.output, "output".to_string())))
+        {
+            for (v, end) in [(c.min, "min"), (c.max, "max")] {
+                if !within_magnitude(v) {
+                    return Err(ModelFileError::Schema {
+                        path: format!("{at}.{end}"),
+                        message: format!(
+                            "{v:e} is out of range: a finite number of magnitude at most 1e100 is allowed"
+                        ),
+                    });
+                }
+            }
+        }
         file.to_mlp()?;
         if computed != file.checksum {
             return Err(ModelFileError::Checksum {

@@ -522,8 +522,12 @@ impl Dataset {
                     .trim()
                     .parse()
                     .map_err(|_| bad(name, text, "is not a number"))?;
-                if !v.is_finite() {
-                    return Err(bad(name, text, "is not finite; every value must be"));
+                if !crate::table::within_magnitude(v) {
+                    return Err(bad(
+                        name,
+                        text,
+                        "is not a finite number of magnitude at most 1e100; every value must be",
+                    ));
                 }
                 col.push(v);
             }

@@ -15,7 +15,7 @@
 
 use crate::experiment::dataset::{Dataset, DatasetError, Split};
 use crate::figure::{Figure, Series, render};
-use crate::output::{OutputError, write_csv, write_json};
+use crate::output::{OutputError, Reported, write_csv, write_json};
 use nanotele_core::environment::neural::{FORCE, POSITION, VELOCITY};
 use nanotele_core::sim::task::Phase;
 use nanotele_core::surrogate::lm::LmOptions;
@@ -453,31 +453,58 @@ pub struct ErrorRow {
     /// Samples.
     pub samples: usize,
     /// RMS error [N].
-    pub rms_n: f64,
+    pub rms_n: Reported,
     /// RMS error / (max - min of the true force over all test samples) [-].
-    pub normalised_rms: f64,
+    pub normalised_rms: Reported,
     /// Largest absolute error [N].
-    pub max_abs_n: f64,
+    pub max_abs_n: Reported,
 }
 
-fn error_row(phase: &str, err: impl Iterator<Item = f64>, range: f64) -> ErrorRow {
+fn error_row(phase: &str, err: impl Iterator<Item = f64> + Clone, range: f64) -> ErrorRow {
     let (mut n, mut sum, mut max) = (0usize, 0.0, 0.0f64);
-    for e in err {
+    for e in err.clone() {
         n += 1;
         sum += e * e;
         max = max.max(e.abs());
     }
+    let mut scale = 1.0;
+    if !sum.is_finite() && max.is_finite() && max > 0.0 {
+        // the squares overflowed: sum (e / max)^2 and scale the root back
+        sum = err.map(|e| (e / max) * (e / max)).sum::<f64>();
+        scale = max;
+    }
     let rms = if n > 0 {
-        (sum / n as f64).sqrt()
+        scale * (sum / n as f64).sqrt()
     } else {
         f64::NAN
+    };
+    let none = || "no test sample in this phase".to_string();
+    let rms_n = if n > 0 {
+        Reported::of(rms, || "the errors are not finite numbers".into())
+    } else {
+        Reported::Undefined { undefined: none() }
+    };
+    let normalised_rms = match rms_n.value() {
+        None => rms_n.clone(),
+        Some(_) if range <= 0.0 || !range.is_finite() => Reported::Undefined {
+            undefined: format!(
+                "the recorded force has no range over the test samples (max - min = {range:e} N) to normalise by"
+            ),
+        },
+        Some(r) => Reported::of(r / range, || {
+            format!("rms_n / range = {r:e} / {range:e} exceeds the floating-point range")
+        }),
     };
     ErrorRow {
         phase: phase.to_string(),
         samples: n,
-        rms_n: rms,
-        normalised_rms: rms / range,
-        max_abs_n: if n > 0 { max } else { f64::NAN },
+        rms_n,
+        normalised_rms,
+        max_abs_n: if n > 0 {
+            Reported::of(max, || "the errors are not finite numbers".into())
+        } else {
+            Reported::Undefined { undefined: none() }
+        },
     }
 }
 
@@ -649,8 +676,10 @@ pub fn write_evaluation(
             },
             Series {
                 label: format!(
-                    "network (test NRMSE {:.2} %)",
-                    100.0 * eval.overall.normalised_rms
+                    "network (test NRMSE {})",
+                    eval.overall
+                        .normalised_rms
+                        .show(0, |v| format!("{:.2} %", 100.0 * v))
                 ),
                 points: pick(|r| r.network_force_n),
             },
@@ -716,12 +745,12 @@ impl std::fmt::Display for Evaluation {
         for r in std::iter::once(&self.overall).chain(&self.phases) {
             writeln!(
                 f,
-                "{:22} {:8}   {:13.4e}   {:12.3} %   {:15.4e}",
+                "{:22} {:8}   {}   {}   {}",
                 r.phase,
                 r.samples,
-                r.rms_n,
-                100.0 * r.normalised_rms,
-                r.max_abs_n
+                r.rms_n.show(13, |v| format!("{v:.4e}")),
+                r.normalised_rms.show(14, |v| format!("{:.3} %", 100.0 * v)),
+                r.max_abs_n.show(15, |v| format!("{v:.4e}"))
             )?;
         }
         Ok(())
