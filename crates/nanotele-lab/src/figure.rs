@@ -116,7 +116,11 @@ fn axis(lo: f64, hi: f64, pad: f64) -> (f64, f64) {
     let min_width = (MIN_RELATIVE_WIDTH * magnitude).max(1e-300);
     if hi - lo < min_width {
         let w = min_width.max(1.0);
-        return if pad > 0.0 { (lo - w, lo + w) } else { (lo, lo + w) };
+        return if pad > 0.0 {
+            (lo - w, lo + w)
+        } else {
+            (lo, lo + w)
+        };
     }
     let p = pad * (hi - lo);
     (lo - p, hi + p)
@@ -307,8 +311,12 @@ mod tests {
             (0..50)
                 .map(|i| (i as f64, if i % 2 == 0 { 1e308 } else { -1e308 }))
                 .collect(),
-            (0..50).map(|i| (1e300 * (1.0 + i as f64 * 1e-16), 1.0)).collect(),
-            (0..50).map(|i| (i as f64, 1e-300 * (1.0 + i as f64))).collect(),
+            (0..50)
+                .map(|i| (1e300 * (1.0 + i as f64 * 1e-16), 1.0))
+                .collect(),
+            (0..50)
+                .map(|i| (i as f64, 1e-300 * (1.0 + i as f64)))
+                .collect(),
             (0..50).map(|i| (i as f64 * 1e-310, f64::MAX)).collect(),
             vec![(f64::MAX, -f64::MAX), (-f64::MAX, f64::MAX)],
         ];

@@ -49,7 +49,10 @@ fn phase(e: &Evaluation, p: EvalPhase) -> f64 {
 }
 
 fn table(name: &str, e: &Evaluation) {
-    eprintln!("{name}: all {:.3} %", 100.0 * e.overall.normalised_rms.value().unwrap_or(f64::NAN));
+    eprintln!(
+        "{name}: all {:.3} %",
+        100.0 * e.overall.normalised_rms.value().unwrap_or(f64::NAN)
+    );
     for r in &e.phases {
         eprintln!(
             "  {:24} {:6} samples {:.3} %",

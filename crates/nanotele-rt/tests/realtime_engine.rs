@@ -503,7 +503,11 @@ impl nanotele_core::environment::Environment for TurnsNan {
         _v: f64,
     ) -> Result<f64, nanotele_core::environment::EnvironmentError> {
         self.steps += 1;
-        Ok(if self.steps > self.after { f64::NAN } else { 0.0 })
+        Ok(if self.steps > self.after {
+            f64::NAN
+        } else {
+            0.0
+        })
     }
     fn probe(&self, _x: f64, _v: f64) -> f64 {
         0.0
@@ -525,7 +529,13 @@ fn a_non_finite_force_faults_the_session_and_names_the_fault() {
     for k in 0..200u64 {
         t.deliver(START_NS + k * p, driver(), state(k, 0.0));
     }
-    let mut engine = Engine::new(&s, TurnsNan { steps: 0, after: 50 });
+    let mut engine = Engine::new(
+        &s,
+        TurnsNan {
+            steps: 0,
+            after: 50,
+        },
+    );
     let outcome = run(
         &mut engine,
         &*clock,
@@ -543,7 +553,14 @@ fn a_non_finite_force_faults_the_session_and_names_the_fault() {
         },
     );
     assert!(rt.summary.faulted && !rt.summary.complete);
-    let fault = rt.summary.fault.as_deref().expect("a faulted session names its fault");
-    assert!(fault.contains("non-finite") && fault.contains("50"), "{fault}");
+    let fault = rt
+        .summary
+        .fault
+        .as_deref()
+        .expect("a faulted session names its fault");
+    assert!(
+        fault.contains("non-finite") && fault.contains("50"),
+        "{fault}"
+    );
     assert!(rt.rows.iter().all(|r| r.device_force_n.is_finite()));
 }
