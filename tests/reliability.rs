@@ -7,30 +7,12 @@ use common::*;
 
 use nanotele_core::surrogate::model_file::{ModelFile, Quantity};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
 
 /// Run the binary with `args`, killing it after `secs` seconds; `None` if it had to be killed.
 fn nanotele_within(args: &[&str], secs: u64) -> Option<Output> {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_nanotele"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("binary runs");
-    let end = Instant::now() + Duration::from_secs(secs);
-    loop {
-        if child.try_wait().expect("wait").is_some() {
-            return Some(child.wait_with_output().expect("output"));
-        }
-        if Instant::now() > end {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_within(spawn(args), secs)
 }
 
 /// `eval --model model --data data --out out`, killed after 120 s.

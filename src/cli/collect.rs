@@ -1,8 +1,7 @@
 //! `nanotele collect`: training data, simulated or from recorded sessions.
 
-use super::{Failure, ScenarioArgs, bad_input, failed};
-use anyhow::Context;
-use nanotele_lab::experiment::collect::{CollectError, collect, write};
+use super::{Failure, ScenarioArgs, bad_input, failed, interrupted};
+use nanotele_lab::experiment::collect::{CollectError, collect_until, write};
 use std::path::PathBuf;
 
 /// Record training data: the indentation task with varied depth and speed on each material.
@@ -30,9 +29,10 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    let stop = super::stop_on_signal()?;
     let s = a.scenario.load()?;
     let mut c = if a.from_recording.is_empty() {
-        collect(&s, a.runs, a.seed).map_err(|e| match e {
+        collect_until(&s, a.runs, a.seed, stop).map_err(|e| match e {
             CollectError::TooFewRuns(_) => bad_input(e),
             _ => failed(e),
         })?
@@ -40,9 +40,15 @@ pub fn run(a: Args) -> Result<(), Failure> {
         nanotele_lab::experiment::recording::from_recordings(&s, &a.from_recording)
             .map_err(bad_input)?
     };
-    write(&a.out, &mut c)
-        .context("writing outputs")
-        .map_err(failed)?;
+    super::commit_outputs(&a.out, "metadata.json", |dir| Ok(write(dir, &mut c)?))?;
     println!("{c} -> {}", a.out.display());
+    if super::stopped() {
+        return Err(interrupted(format!(
+            "{} finished runs written to {}, \"complete\": {}",
+            c.metadata.runs.len(),
+            a.out.display(),
+            c.metadata.complete
+        )));
+    }
     Ok(())
 }

@@ -59,7 +59,11 @@ pub fn run(a: Args) -> Result<(), Failure> {
             }));
         }
     }
-    let plotted = write_evaluation(&a.out, &ev, &rows, a.run).map_err(failed)?;
+    let mut plotted = 0;
+    super::commit_outputs(&a.out, "eval.json", |dir| {
+        plotted = write_evaluation(dir, &ev, &rows, a.run)?;
+        Ok(())
+    })?;
     print!("{ev}");
     println!("plot of test run {plotted} -> {}", a.out.display());
     Ok(())

@@ -1,7 +1,6 @@
 //! `nanotele force-curve`: the quasi-static force-distance curve (Fig. 3).
 
-use super::{Failure, ScenarioArgs, failed};
-use anyhow::Context;
+use super::{Failure, ScenarioArgs};
 use nanotele_lab::experiment::force_curve::{force_curve, write};
 use std::path::PathBuf;
 
@@ -24,9 +23,9 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let s = a.scenario.load()?;
     let curve = force_curve(&s, a.points as usize);
-    write(&a.out, &curve, &s)
-        .context("writing outputs")
-        .map_err(failed)?;
+    super::commit_outputs(&a.out, "force_curve.json", |dir| {
+        Ok(write(dir, &curve, &s)?)
+    })?;
     println!("{curve} -> {}", a.out.display());
     Ok(())
 }

@@ -2,7 +2,9 @@
 //! `train`, `eval`, `serve`.
 //!
 //! Exit status: 0 on success, 2 for bad input (arguments, scenario, overrides), 1 when a run
-//! fails (divergence, output error). Every error is one line on standard error.
+//! fails (divergence, output error), 130 when a long command was stopped by SIGINT or SIGTERM
+//! (what was complete is written, marked `"complete": false`). Every error is one line on
+//! standard error.
 
 mod collect;
 mod demo;
@@ -71,6 +73,49 @@ pub fn failed(e: impl Into<anyhow::Error>) -> Failure {
         code: 1,
         error: e.into(),
     }
+}
+
+/// Exit 130: stopped by SIGINT or SIGTERM; `what` says what was written.
+pub fn interrupted(what: impl std::fmt::Display) -> Failure {
+    Failure {
+        code: 130,
+        error: anyhow::anyhow!("interrupted by a signal: {what}"),
+    }
+}
+
+/// Set by SIGINT (Ctrl-C) or SIGTERM once [`stop_on_signal`] installed the handler.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Install the SIGINT/SIGTERM handler of a long command: the signal sets the flag returned,
+/// which the library checks at every sample or epoch. Installed first, before any output
+/// exists (a signal before it ends the process with nothing written).
+pub fn stop_on_signal() -> Result<&'static std::sync::atomic::AtomicBool, Failure> {
+    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
+        .map_err(|e| failed(anyhow::anyhow!("installing the signal handler: {e}")))?;
+    Ok(&STOP)
+}
+
+/// Whether a signal asked to stop.
+pub fn stopped() -> bool {
+    STOP.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Outputs of folder `dir` committed together (`nanotele_lab::output::Outputs`): `fill` writes
+/// into the staging folder; on success every file moves into `dir`, the manifest last; on
+/// any error nothing is left behind.
+pub fn commit_outputs(
+    dir: &std::path::Path,
+    manifest: &'static str,
+    fill: impl FnOnce(&std::path::Path) -> anyhow::Result<()>,
+) -> Result<(), Failure> {
+    use anyhow::Context;
+    let out = nanotele_lab::output::Outputs::new(dir, manifest)
+        .context("writing outputs")
+        .map_err(failed)?;
+    fill(out.staging())
+        .and_then(|()| out.commit().map_err(anyhow::Error::from))
+        .context("writing outputs")
+        .map_err(failed)
 }
 
 impl ScenarioArgs {

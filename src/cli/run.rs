@@ -1,7 +1,6 @@
 //! `nanotele run`: one indentation through the sampled haptic loop.
 
-use super::{Failure, ScenarioArgs, bad_input, failed, kebab};
-use anyhow::Context;
+use super::{Failure, ScenarioArgs, bad_input, failed, interrupted, kebab};
 use nanotele_core::{control::damping::DampingMode, scenario::EnvironmentKind};
 use std::path::PathBuf;
 
@@ -25,6 +24,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    let stop = super::stop_on_signal()?;
     let mut args = a.scenario;
     if let Some(e) = a.environment {
         args.set.push(format!("environment.kind={}", kebab(&e)));
@@ -34,11 +34,19 @@ pub fn run(a: Args) -> Result<(), Failure> {
     }
     let s = args.load()?;
     let env = nanotele_lab::environments::load(&s, None).map_err(bad_input)?;
-    let run = nanotele_core::sim::run_with(&s, env);
-    nanotele_lab::output::write_run(&a.out, &run, &s)
-        .context("writing outputs")
-        .map_err(failed)?;
+    let run = nanotele_core::sim::run_with_until(&s, env, stop);
+    super::commit_outputs(&a.out, "summary.json", |dir| {
+        Ok(nanotele_lab::output::write_run(dir, &run, &s)?)
+    })?;
     println!("{} -> {}", run.summary, a.out.display());
+    if super::stopped() {
+        return Err(interrupted(format!(
+            "{} samples written to {}, \"complete\": {}",
+            run.summary.samples,
+            a.out.display(),
+            run.summary.complete
+        )));
+    }
     if let Some(f) = &run.summary.failure {
         return Err(failed(anyhow::anyhow!(
             "{f} (outputs up to there written, marked incomplete)"

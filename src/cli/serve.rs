@@ -1,7 +1,6 @@
 //! `nanotele serve`: the loop in real time against a device driver over UDP.
 
 use super::{Failure, ScenarioArgs, bad_input, failed};
-use anyhow::Context;
 use nanotele_core::environment::force_modification::ForceModification;
 use nanotele_core::scenario::Scenario;
 use nanotele_core::surrogate::model_file::ModelFile;
@@ -37,9 +36,6 @@ pub struct Args {
     out: PathBuf,
 }
 
-/// Set by Ctrl-C (SIGINT) or SIGTERM: the session ramps its force down and ends.
-static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
 pub fn run(a: Args) -> Result<(), Failure> {
     let mut args = a.scenario;
     if let Some(l) = a.listen {
@@ -67,18 +63,17 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .transpose()
         .map_err(bad_input)?;
     let env = nanotele_lab::environments::load(&s, model.as_ref()).map_err(bad_input)?;
-    ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")
-        .map_err(failed)?;
-    let rec = nanotele_rt::serve(&s, env, &STOP, |addr| {
+    // Ctrl-C (SIGINT) or SIGTERM: the session ramps its force down and ends
+    let stop = super::stop_on_signal()?;
+    let rec = nanotele_rt::serve(&s, env, stop, |addr| {
         use std::io::Write;
         println!("listening on {addr}");
         let _ = std::io::stdout().flush();
     })
     .map_err(failed)?;
-    write_session(&a.out, &rec, &s)
-        .context("writing outputs")
-        .map_err(failed)?;
+    super::commit_outputs(&a.out, "summary.json", |dir| {
+        Ok(write_session(dir, &rec, &s)?)
+    })?;
     println!("{rec} -> {}", a.out.display());
     if rec.summary.faulted {
         let f = rec.summary.fault.as_deref().unwrap_or("no reason recorded");

@@ -1,10 +1,10 @@
 //! `nanotele train`: a network psi by Levenberg-Marquardt.
 
-use super::{Failure, bad_input, failed};
+use super::{Failure, bad_input, failed, interrupted};
 use anyhow::Context;
 use nanotele_core::surrogate::{lm::LmOptions, model_file::ModelFile};
 use nanotele_lab::experiment::dataset::Dataset;
-use nanotele_lab::experiment::learn::{Inputs, TrainRequest, train_network};
+use nanotele_lab::experiment::learn::{Inputs, TrainRequest, train_network_until};
 use std::path::PathBuf;
 
 /// Train a network psi on a dataset by Levenberg-Marquardt (trainlm's schedule).
@@ -47,6 +47,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     use std::io::IsTerminal;
+    let stop = super::stop_on_signal()?;
     let ds = Dataset::load(&a.data).map_err(bad_input)?;
     let init_path = a.init.as_ref().map(|p| p.display().to_string());
     let init_model = match &a.init {
@@ -72,7 +73,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         stride: a.stride as usize,
     };
     let terminal = std::io::stderr().is_terminal();
-    let trained = train_network(&ds, &req, |p| {
+    let trained = train_network_until(&ds, &req, stop, |p| {
         if terminal {
             let r = p.record;
             eprintln!(
@@ -98,5 +99,12 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .context("writing the model file")
         .map_err(failed)?;
     println!("{trained} -> {}", a.out.display());
+    if super::stopped() {
+        return Err(interrupted(format!(
+            "the best network so far written to {}, \"complete\": {}",
+            a.out.display(),
+            trained.model.training.complete
+        )));
+    }
     Ok(())
 }

@@ -1,7 +1,6 @@
 //! `nanotele velocity`: Fig. 10, differentiation against the high-gain observer.
 
-use super::{Failure, ScenarioArgs, failed};
-use anyhow::Context;
+use super::{Failure, ScenarioArgs};
 use nanotele_lab::experiment::velocity_study::{velocity_study, write};
 use std::path::PathBuf;
 
@@ -21,9 +20,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let s = a.scenario.load()?;
     let study = velocity_study(&s);
-    write(&a.out, &study)
-        .context("writing outputs")
-        .map_err(failed)?;
+    super::commit_outputs(&a.out, "velocity.json", |dir| Ok(write(dir, &study)?))?;
     println!("{} -> {}", study.summary, a.out.display());
     Ok(())
 }

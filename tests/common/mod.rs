@@ -16,6 +16,33 @@ pub fn nanotele(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+/// Start the binary with `args`, its output piped.
+pub fn spawn(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_nanotele"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary runs")
+}
+
+/// Wait for `child` at most `secs` seconds; `None` (and the child killed) if it is still
+/// running then.
+pub fn wait_within(mut child: std::process::Child, secs: u64) -> Option<Output> {
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    loop {
+        if child.try_wait().expect("wait").is_some() {
+            return Some(child.wait_with_output().expect("output"));
+        }
+        if std::time::Instant::now() > end {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
 /// A scratch folder, removed when dropped; derefs to its path.
 pub struct Scratch(tempfile::TempDir);
 

@@ -105,6 +105,7 @@ fn environment(with_velocity: bool) -> NeuralEnvironment {
         train_rmse: 0.0,
         validation_rmse: None,
         crate_version: env!("CARGO_PKG_VERSION").into(),
+        complete: true,
     };
     let file = ModelFile::new(&mlp, &q, &Quantity::new(FORCE.0, FORCE.1), meta).expect("valid");
     NeuralEnvironment::new(&file, &Scenario::default()).expect("channels")

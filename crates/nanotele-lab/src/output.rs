@@ -91,13 +91,136 @@ pub fn write_atomic(
     let result = fill(&mut w).and_then(|_| w.flush().map_err(|e| e.to_string()));
     drop(w);
     match result {
-        Ok(()) => std::fs::rename(&tmp, path).map_err(io),
+        Ok(()) => std::fs::rename(&tmp, path).map_err(|e| {
+            // e.g. a folder of the target's name: the temporary file goes too
+            let _ = std::fs::remove_file(&tmp);
+            io(e)
+        }),
         Err(detail) => {
             let _ = std::fs::remove_file(&tmp);
             Err(OutputError::Encode {
                 path: path.display().to_string(),
                 detail,
             })
+        }
+    }
+}
+
+/// The outputs of one command, committed together or not at all.
+///
+/// The files are written into a staging folder `DIR/.partial-<pid>` (same file system, so the
+/// moves are renames); [`Outputs::commit`] first checks that nothing is in the way (a folder
+/// of a file's name), then moves every staged file into `DIR`, the manifest (the file that
+/// says the outputs are there, e.g. `summary.json`) last, and removes the staging folder.
+/// Dropped without a commit (any error path, an interrupted command that returns early),
+/// the staging folder is removed, and `DIR` too when this created it and it is empty.
+#[derive(Debug)]
+pub struct Outputs {
+    dir: PathBuf,
+    staging: PathBuf,
+    created: bool,
+    manifest: &'static str,
+    committed: bool,
+}
+
+impl Outputs {
+    /// Start the outputs of folder `dir` (created if missing), whose manifest is `manifest`.
+    pub fn new(dir: &Path, manifest: &'static str) -> Result<Self, OutputError> {
+        let io = |p: &Path| {
+            let path = p.display().to_string();
+            move |source| OutputError::Io { path, source }
+        };
+        let created = !dir.exists();
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let staging = dir.join(format!(".partial-{}", std::process::id()));
+        let outputs = Self {
+            dir: dir.to_path_buf(),
+            staging: staging.clone(),
+            created,
+            manifest,
+            committed: false,
+        };
+        if staging.exists() {
+            let _ = std::fs::remove_dir_all(&staging);
+        }
+        std::fs::create_dir_all(&staging).map_err(io(&staging))?;
+        Ok(outputs)
+    }
+
+    /// The staging folder: write the outputs here.
+    pub fn staging(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Move every staged file into the target folder (the manifest last) and remove the
+    /// staging folder. Nothing is moved when a target is in the way.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        let mut files = Vec::new();
+        // bound: a staging folder is a tree of at most MAX_STAGED entries
+        let mut stack = vec![PathBuf::new()];
+        while let Some(rel) = stack.pop() {
+            let here = self.staging.join(&rel);
+            let entries = std::fs::read_dir(&here).map_err(|source| OutputError::Io {
+                path: here.display().to_string(),
+                source,
+            })?;
+            for e in entries.flatten() {
+                let r = rel.join(e.file_name());
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
+                    stack.push(r);
+                } else {
+                    files.push(r);
+                }
+                if files.len() + stack.len() > MAX_STAGED {
+                    return Err(OutputError::Encode {
+                        path: self.staging.display().to_string(),
+                        detail: format!("more than {MAX_STAGED} staged outputs"),
+                    });
+                }
+            }
+        }
+        // the manifest last; the rest in a fixed order
+        files.sort_by_key(|r| (r.as_os_str() == self.manifest, r.clone()));
+        for r in &files {
+            let target = self.dir.join(r);
+            if target.is_dir() {
+                return Err(OutputError::Io {
+                    path: target.display().to_string(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::AlreadyExists,
+                        "a folder is in the way of this output; nothing was written",
+                    ),
+                });
+            }
+        }
+        for r in &files {
+            let target = self.dir.join(r);
+            let io = |source| OutputError::Io {
+                path: target.display().to_string(),
+                source,
+            };
+            if let Some(parent) = target.parent() {
+                std::fs::create_dir_all(parent).map_err(io)?;
+            }
+            std::fs::rename(self.staging.join(r), &target).map_err(io)?;
+        }
+        self.committed = true;
+        let _ = std::fs::remove_dir_all(&self.staging);
+        Ok(())
+    }
+}
+
+/// Most files and folders one command stages.
+const MAX_STAGED: usize = 100_000;
+
+impl Drop for Outputs {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.staging);
+            if self.created {
+                // only if empty: never a file that was there before
+                let _ = std::fs::remove_dir(&self.dir);
+            }
         }
     }
 }

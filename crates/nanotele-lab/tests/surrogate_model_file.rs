@@ -31,6 +31,7 @@ fn model() -> ModelFile {
         train_rmse: 3.1e-11,
         validation_rmse: Some(4.4e-11),
         crate_version: "0.1.0".into(),
+        complete: true,
     };
     ModelFile::new(
         &mlp,

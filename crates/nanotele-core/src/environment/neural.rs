@@ -242,6 +242,7 @@ mod tests {
             train_rmse: 0.0,
             validation_rmse: None,
             crate_version: "test".into(),
+            complete: true,
         }
     }
 

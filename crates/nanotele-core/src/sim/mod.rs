@@ -35,6 +35,7 @@ use crate::passivity::energy::PassivityObserver;
 use crate::passivity::miller::{FiniteDifference, alpha};
 use crate::physics::Block;
 use crate::scenario::Scenario;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// What the loop computed at one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -289,9 +290,24 @@ pub fn run_with<E: Environment>(s: &Scenario, env: E) -> Run {
     run_loop(s, HapticLoop::new(s, env))
 }
 
+/// [`run_with`], stopping before the next sample once `stop` is set (the summary then says
+/// `interrupted`, not `complete`).
+pub fn run_with_until<E: Environment>(s: &Scenario, env: E, stop: &AtomicBool) -> Run {
+    run_loop_until(s, HapticLoop::new(s, env), stop)
+}
+
 /// Run the scenario's task through a prepared loop (e.g. one with an alpha model): Fig. 7,
 /// one sample at a time.
-pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
+pub fn run_loop<E: Environment>(s: &Scenario, lp: HapticLoop<E>) -> Run {
+    run_loop_until(s, lp, &AtomicBool::new(false))
+}
+
+/// [`run_loop`], stopping before the next sample once `stop` is set.
+pub fn run_loop_until<E: Environment>(
+    s: &Scenario,
+    mut lp: HapticLoop<E>,
+    stop: &AtomicBool,
+) -> Run {
     let t = s.period_s();
     let n = (s.task.duration_s / t).round() as usize;
     let mut plant = Plant::new(s);
@@ -303,7 +319,13 @@ pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
     let mut acc = SummaryAccumulator::new(lp.env.penetration(), n);
     let mut rows = Vec::with_capacity(n);
     let mut failure = None;
+    let mut interrupted = false;
+    // bound: n samples, the task's duration over the period (both validated)
     for _ in 0..n {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
         // 1. the device side: intent from the penetration shown, encoder reading
         let m = plant.measure(lp.env.penetration());
         // 2-4. the controller side: velocity, alpha, b*, coupling, the environment's step
@@ -364,6 +386,7 @@ pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
         s,
         RunEnd {
             failure,
+            interrupted,
             device_energy_in_j: 0.0 - env_port.energy(),
             energy_generated_j: env_port.generated(),
             dissipated_by_injection_j: damper_port.energy(),

@@ -103,6 +103,9 @@ pub struct Stability {
 pub struct Summary {
     /// Whether the run reached its duration.
     pub complete: bool,
+    /// Stopped on request (SIGINT or SIGTERM) before its duration: the rows so far are
+    /// written, `complete` is false and the stability verdict is not given (`stable` false).
+    pub interrupted: bool,
     /// Why it stopped early, if it did.
     pub failure: Option<Failure>,
     /// Number of samples computed.
@@ -243,10 +246,11 @@ impl SummaryAccumulator {
             self.first_contact,
         );
         Summary {
-            complete: end.failure.is_none(),
+            complete: end.failure.is_none() && !end.interrupted,
+            interrupted: end.interrupted,
             failure: end.failure,
             samples: self.samples,
-            stable: stability.stable,
+            stable: stability.stable && !end.interrupted,
             stability,
             max_penetration_m: self.max_penetration,
             min_tip_force_n: self.min_tip_force,
@@ -273,6 +277,8 @@ impl SummaryAccumulator {
 pub struct RunEnd {
     /// Why the run stopped early, if it did.
     pub failure: Option<Failure>,
+    /// The run was stopped on request (a signal) before its duration.
+    pub interrupted: bool,
     /// Net energy the environment side delivered into the device port [J].
     pub device_energy_in_j: f64,
     /// Largest net energy the environment side put out at any time [J].
@@ -339,7 +345,13 @@ impl std::fmt::Display for Summary {
             f,
             "{} samples, {}, max penetration {:.3} nm, max device force {:.3} N, energy generated {:.3e} J, alpha max {:.4} N s/m, b* max {:.4} N s/m, injection dissipated {:.3e} J",
             self.samples,
-            if self.stable { "stable" } else { "UNSTABLE" },
+            if self.interrupted {
+                "interrupted"
+            } else if self.stable {
+                "stable"
+            } else {
+                "UNSTABLE"
+            },
             self.max_penetration_m * 1e9,
             self.max_device_force_n,
             self.energy_generated_j,

@@ -22,6 +22,7 @@
 //! `|2 J^T r / N|`, so it does not grow with the number of samples.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView};
 use rayon::prelude::*;
@@ -213,6 +214,8 @@ pub enum StopReason {
     MuMax,
     /// [`LmOptions::max_fail`] validation failures in a row ("Validation stop").
     ValidationStop,
+    /// Stopped on request (a signal) before any other stop: the parameters so far are kept.
+    Interrupted,
 }
 
 impl std::fmt::Display for StopReason {
@@ -223,6 +226,7 @@ impl std::fmt::Display for StopReason {
             Self::MinGradient => "minimum gradient reached",
             Self::MuMax => "maximum mu reached",
             Self::ValidationStop => "validation stop",
+            Self::Interrupted => "interrupted",
         })
     }
 }
@@ -355,6 +359,26 @@ pub fn minimize<P: LeastSquares + ?Sized>(
     validation: Option<&dyn LeastSquares>,
     initial: &[f64],
     options: &LmOptions,
+    progress: impl FnMut(&EpochRecord),
+) -> Result<LmReport, LmError> {
+    minimize_until(
+        problem,
+        validation,
+        initial,
+        options,
+        &AtomicBool::new(false),
+        progress,
+    )
+}
+
+/// [`minimize`], stopping with [`StopReason::Interrupted`] before the next epoch once `stop`
+/// is set.
+pub fn minimize_until<P: LeastSquares + ?Sized>(
+    problem: &P,
+    validation: Option<&dyn LeastSquares>,
+    initial: &[f64],
+    options: &LmOptions,
+    stop: &AtomicBool,
     mut progress: impl FnMut(&EpochRecord),
 ) -> Result<LmReport, LmError> {
     options.validate()?;
@@ -421,9 +445,13 @@ pub fn minimize<P: LeastSquares + ?Sized>(
     let mut history = vec![first];
     let mut epoch = 0;
     let mut trial = vec![0.0; n];
+    // bound: at most max_epochs epochs; within one, mu grows by mu_inc > 1 from at least
+    // 1e-20 up to mu_max, so the inner loop ends too
     let stop = loop {
         let train = normal.sse / n_res as f64;
-        if train <= options.goal {
+        if stop.load(Ordering::Relaxed) {
+            break StopReason::Interrupted;
+        } else if train <= options.goal {
             break StopReason::GoalReached;
         } else if epoch >= options.max_epochs {
             break StopReason::MaxEpochs;

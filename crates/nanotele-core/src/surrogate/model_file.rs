@@ -262,6 +262,14 @@ pub struct TrainingMeta {
     pub validation_rmse: Option<f64>,
     /// Version of the crate that trained it.
     pub crate_version: String,
+    /// False when training was interrupted (a signal): the network is the best so far, not
+    /// the outcome of every requested run. Absent in older files: true.
+    #[serde(default = "complete_by_default")]
+    pub complete: bool,
+}
+
+fn complete_by_default() -> bool {
+    true
 }
 
 impl TrainingMeta {
@@ -280,6 +288,7 @@ impl TrainingMeta {
             train_rmse: b.train_rmse,
             validation_rmse: b.validation_rmse,
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            complete: !outcome.interrupted,
         }
     }
 }

@@ -16,6 +16,7 @@
 //! the network normalised inputs beyond [-1, 1], where its `tansig` units saturate.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::lm::{self, EpochRecord, LeastSquares, LmError, LmOptions, LmReport, StopReason};
 use super::mlp::{self, Layout, Mlp, MlpError, Workspace};
@@ -376,6 +377,9 @@ pub struct TrainOutcome {
     pub restarts: Vec<RestartSummary>,
     /// The kept run's full report (history included).
     pub report: LmReport,
+    /// Stopped on request: a run ended [`StopReason::Interrupted`] and the later runs were
+    /// not started.
+    pub interrupted: bool,
 }
 
 impl TrainOutcome {
@@ -416,6 +420,26 @@ pub fn train(
     validation: Option<&Samples>,
     init: Option<&Mlp>,
     options: &TrainOptions,
+    progress: impl FnMut(&Progress),
+) -> Result<TrainOutcome, TrainError> {
+    train_until(
+        training,
+        validation,
+        init,
+        options,
+        &AtomicBool::new(false),
+        progress,
+    )
+}
+
+/// [`train`], stopping at the next epoch once `stop` is set: the run in progress ends
+/// [`StopReason::Interrupted`], no later run starts, and the best network so far is kept.
+pub fn train_until(
+    training: &Samples,
+    validation: Option<&Samples>,
+    init: Option<&Mlp>,
+    options: &TrainOptions,
+    stop: &AtomicBool,
     mut progress: impl FnMut(&Progress),
 ) -> Result<TrainOutcome, TrainError> {
     check_set(training, "training")?;
@@ -476,11 +500,12 @@ pub fn train(
         let val_problem = validation
             .map(|v| MlpLeastSquares::new(&start, v))
             .transpose()?;
-        let report = lm::minimize(
+        let report = lm::minimize_until(
             &train_problem,
             val_problem.as_ref().map(|v| v as &dyn LeastSquares),
             start.params(),
             &options.lm,
+            stop,
             |record| {
                 progress(&Progress {
                     restart: k,
@@ -510,12 +535,18 @@ pub fn train(
             mlp.set_params(report.params.clone())?;
             best = Some((k, mlp, report));
         }
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
     }
+    let interrupted = summaries.len() < options.restarts
+        || summaries.iter().any(|r| r.stop == StopReason::Interrupted);
     let (best_restart, mlp, report) = best.ok_or(TrainError::NoRestarts)?;
     Ok(TrainOutcome {
         mlp,
         best_restart,
         restarts: summaries,
         report,
+        interrupted,
     })
 }

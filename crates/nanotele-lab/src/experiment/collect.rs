@@ -38,6 +38,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
+use std::sync::atomic::AtomicBool;
 
 /// One row of `data.csv` (columns in [`COLUMNS`] order).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -205,6 +206,17 @@ pub fn collect(
     runs_per_material: u32,
     seed: u64,
 ) -> Result<Collection, CollectError> {
+    collect_until(s, runs_per_material, seed, &AtomicBool::new(false))
+}
+
+/// [`collect`], stopping at the next sample once `stop` is set: the runs that finished are
+/// kept, the metadata says `complete: false`.
+pub fn collect_until(
+    s: &Scenario,
+    runs_per_material: u32,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Result<Collection, CollectError> {
     if runs_per_material < 3 {
         return Err(CollectError::TooFewRuns(runs_per_material));
     }
@@ -221,13 +233,17 @@ pub fn collect(
     let jobs: Vec<(u32, usize, usize)> = (0..materials.len())
         .flat_map(|m| (0..n).map(move |k| ((m * n + k) as u32, m, k)))
         .collect();
-    let results: Vec<Result<(RunMeta, Vec<DataRow>), CollectError>> = jobs
+    let results: Vec<Result<Option<(RunMeta, Vec<DataRow>)>, CollectError>> = jobs
         .par_iter()
         .map(|&(id, m, k)| {
             let mat = &materials[m];
             let p = points[k];
             let rs = run_scenario(s, mat.youngs_modulus_pa, p);
-            let run = nanotele_core::sim::run_indentation(&rs);
+            let env = nanotele_core::environment::afm::AfmEnvironment::new(&rs);
+            let run = nanotele_core::sim::run_with_until(&rs, env, stop);
+            if run.summary.interrupted {
+                return Ok(None);
+            }
             if let Some(f) = &run.summary.failure {
                 return Err(CollectError::Diverged {
                     run: id,
@@ -284,21 +300,27 @@ pub fn collect(
                 reached_hold: rows.iter().any(|r| r.phase == Phase::Hold),
                 split: splits[k],
             };
-            Ok((meta, data))
+            Ok(Some((meta, data)))
         })
         .collect();
     let mut runs = Vec::with_capacity(jobs.len());
     let mut rows = Vec::new();
+    let mut interrupted = false;
     for r in results {
-        let (meta, data) = r?;
-        runs.push(meta);
-        rows.extend(data);
+        match r? {
+            Some((meta, data)) => {
+                runs.push(meta);
+                rows.extend(data);
+            }
+            None => interrupted = true,
+        }
     }
     let c = &s.collect;
     let metadata = Metadata {
         format: FORMAT.to_string(),
         version: VERSION,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        complete: !interrupted,
         seed,
         design: Design {
             method: "latin-hypercube: n strata of depth and of ln(speed factor), one point each, uniform inside its stratum (ChaCha8, seed)".into(),

@@ -73,6 +73,10 @@ pub const COLUMNS: [(&str, &str, &str); 11] = [
     ),
 ];
 
+fn complete_by_default() -> bool {
+    true
+}
+
 /// A sample material.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -230,6 +234,10 @@ pub struct Metadata {
     pub version: u32,
     /// Version of the crate that recorded it.
     pub crate_version: String,
+    /// False when the recording was interrupted (a signal): the runs listed are the ones that
+    /// finished, not the whole design. Absent in older files: true.
+    #[serde(default = "complete_by_default")]
+    pub complete: bool,
     /// Seed of the design and the split.
     pub seed: u64,
     /// The design of experiments.

@@ -21,10 +21,11 @@ use nanotele_core::sim::task::Phase;
 use nanotele_core::surrogate::lm::LmOptions;
 use nanotele_core::surrogate::model_file::{ModelFile, ModelFileError, Quantity, TrainingMeta};
 use nanotele_core::surrogate::train::{
-    Progress, Samples, TrainError, TrainOptions, TrainOutcome, train,
+    Progress, Samples, TrainError, TrainOptions, TrainOutcome, train_until,
 };
 use serde::Serialize;
 use std::path::Path;
+use std::sync::atomic::AtomicBool;
 
 /// The network variants of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -337,6 +338,17 @@ pub fn train_network(
     req: &TrainRequest,
     progress: impl FnMut(&Progress),
 ) -> Result<Trained, LearnError> {
+    train_network_until(ds, req, &AtomicBool::new(false), progress)
+}
+
+/// [`train_network`], stopping at the next epoch once `stop` is set (the model file then
+/// says `complete: false`).
+pub fn train_network_until(
+    ds: &Dataset,
+    req: &TrainRequest,
+    stop: &AtomicBool,
+    progress: impl FnMut(&Progress),
+) -> Result<Trained, LearnError> {
     let init = match req.init {
         Some((m, path)) => {
             check_model(ds, m, path, Some((req.inputs, "--inputs")))?;
@@ -362,7 +374,7 @@ pub fn train_network(
         lm: req.lm.clone(),
         ..TrainOptions::default()
     };
-    let outcome = train(&tr, Some(&va), init.as_ref(), &options, progress)?;
+    let outcome = train_until(&tr, Some(&va), init.as_ref(), &options, stop, progress)?;
     let id = format!(
         "{} material={material}",
         ds.metadata

@@ -168,6 +168,7 @@ pub fn from_recordings(s: &Scenario, dirs: &[PathBuf]) -> Result<Collection, Rec
         format: FORMAT.to_string(),
         version: VERSION,
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        complete: true,
         seed: 0,
         design: Design {
             method: format!(
