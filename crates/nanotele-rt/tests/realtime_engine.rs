@@ -520,6 +520,68 @@ impl nanotele_core::environment::Environment for TurnsNan {
     }
 }
 
+/// Regression found by `tests/fuzz_engine.rs`: an environment error while the stop ramp of
+/// a stop request runs was reported `faulted: false` with a fault text.
+#[test]
+fn an_environment_error_during_the_stop_ramp_is_a_fault() {
+    struct FailsAt(usize, usize);
+    impl nanotele_core::environment::Environment for FailsAt {
+        fn step(
+            &mut self,
+            _x: f64,
+            _v: f64,
+        ) -> Result<f64, nanotele_core::environment::EnvironmentError> {
+            self.0 += 1;
+            if self.0 > self.1 {
+                Err(nanotele_core::environment::EnvironmentError {
+                    block: nanotele_core::physics::Block::Network,
+                    detail: "test failure".into(),
+                })
+            } else {
+                Ok(1.0)
+            }
+        }
+        fn probe(&self, _x: f64, _v: f64) -> f64 {
+            1.0
+        }
+        fn penetration(&self) -> f64 {
+            -1.0
+        }
+        fn record(&self) -> nanotele_core::environment::EnvironmentRecord {
+            nanotele_core::environment::EnvironmentRecord::empty(0.0, 1.0)
+        }
+    }
+    // the stop request at period 5 starts the end ramp; the environment fails during it
+    let mut s = Scenario::load(None, &["realtime.spin_s=0".into()]).unwrap();
+    s.realtime.duration_s = 0.2;
+    let mut engine = Engine::new(&s, FailsAt(0, 8));
+    let p = period_ns(&s);
+    for k in 0..40u64 {
+        let t = START_NS + k * p;
+        engine.intake(driver(), &state(k, 0.0), t);
+        if engine.step(t, t, k >= 5).finished {
+            break;
+        }
+    }
+    let rt = engine.finish(
+        None,
+        TimingContext {
+            spin_s: 0.0,
+            timer_slack_ns: None,
+            clock: "mock".into(),
+        },
+    );
+    assert!(rt.summary.faulted, "{:?}", rt.summary.fault);
+    assert!(!rt.summary.complete);
+    assert!(
+        rt.summary
+            .fault
+            .as_deref()
+            .unwrap()
+            .contains("test failure")
+    );
+}
+
 #[test]
 fn a_non_finite_force_faults_the_session_and_names_the_fault() {
     let s = neutral(&["task.duration_s=0.2"]);
