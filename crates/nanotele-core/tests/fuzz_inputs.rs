@@ -21,6 +21,10 @@ fn config(cases: u32) -> ProptestConfig {
     if std::env::var_os("PROPTEST_CASES").is_none() {
         c.cases = cases;
     }
+    // failures saved beside this file (NAME.proptest-regressions), replayed first
+    c.failure_persistence = Some(Box::new(
+        proptest::test_runner::FileFailurePersistence::WithSource("proptest-regressions"),
+    ));
     c
 }
 

@@ -51,6 +51,26 @@ pub fn within_magnitude(v: f64) -> bool {
     v.is_finite() && v.abs() <= MAX_MAGNITUDE
 }
 
+/// File text as shown in a one-line error: control characters escaped (a header cell may
+/// hold a line break), at most 120 characters.
+pub fn shown(text: &str) -> String {
+    let escaped: String = text
+        .chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    if escaped.chars().count() > 120 {
+        escaped.chars().take(117).collect::<String>() + "..."
+    } else {
+        escaped
+    }
+}
+
 /// Read the named columns of `path` as finite numbers, one vector per name, in the order given.
 pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, TableError> {
     let p = path.display().to_string();
@@ -69,7 +89,7 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, TableE
                 .ok_or_else(|| TableError::MissingColumn {
                     path: p.clone(),
                     column: (*name).into(),
-                    available: headers.iter().collect::<Vec<_>>().join(", "),
+                    available: shown(&headers.iter().collect::<Vec<_>>().join(", ")),
                 })
         })
         .collect::<Result<_, _>>()?;
@@ -85,11 +105,35 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, TableE
                         path: p.clone(),
                         row: i + 1,
                         column: names[c].into(),
-                        value: s.into(),
+                        value: shown(s),
                     });
                 }
             }
         }
     }
     Ok(cols)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression found by `tests/fuzz_tables.rs`: a header with a carriage return and a
+    /// quoted cell spanning lines made a many-line "no column" error.
+    #[test]
+    fn errors_stay_on_one_line_whatever_the_file_holds() {
+        let dir = tempfile::tempdir().unwrap();
+        for text in [
+            "\rL?C&\"\u{6741d},\n1,2\n",
+            "position_m,force_n\n1,\"a\nb\"\n",
+            "position_m,force_n\n1,1e308\n",
+        ] {
+            let path = dir.path().join("t.csv");
+            std::fs::write(&path, text).unwrap();
+            let e = read_columns(&path, &["position_m", "force_n"]).unwrap_err();
+            let m = e.to_string();
+            assert!(!m.contains('\n') && !m.contains('\r'), "{m:?}");
+            assert!(m.len() < 400, "{m:?}");
+        }
+    }
 }

@@ -517,8 +517,8 @@ impl<E: Environment> Engine<E> {
     pub fn finish(self, note: Option<String>, timing: TimingContext) -> SessionRecord {
         let rows = self.rows;
         let end = self.safety.end();
-        // an environment failure faults the session even when it comes
-        // same period (the safety layer then ramps down for the stop; found by fuzzing)
+        // an environment failure faults the session even when it comes during the ramp of
+        // a stop request, which the safety layer finishes as a stop (found by fuzzing)
         let faulted = self.safety.faulted() || note.is_some() || self.env_error.is_some();
         let last_fresh = rows.iter().rev().find(|r| r.fresh).map(|r| r.period);
         let fault = match (end, &self.env_error, note) {

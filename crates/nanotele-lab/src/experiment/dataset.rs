@@ -497,7 +497,7 @@ impl Dataset {
                 path: p.clone(),
                 line,
                 column: column.to_string(),
-                value: value.to_string(),
+                value: crate::table::shown(value),
                 problem: problem.to_string(),
             };
             let r = &record[idx[0]];
