@@ -244,3 +244,19 @@ fn sigint_during_train_leaves_no_temporary_and_marks_the_partial_model() {
         },
     );
 }
+
+#[test]
+fn sigint_during_demo_stops_at_the_next_stage_and_says_so() {
+    let dir = tmp("int-demo");
+    let out = dir.join("demo");
+    let st = interrupt(
+        &["demo", "--quick", "--out", s(&out)],
+        Duration::from_millis(300),
+    );
+    assert_eq!(st.code(), Some(130), "{st:?}");
+    let v = json(&out.join("summary.json"));
+    assert_eq!(v["complete"], false, "{v}");
+    assert!(v["interrupted_before"].is_string(), "{v}");
+    assert!(!out.join("report.html").exists());
+    assert!(temporaries(&dir).is_empty(), "{:?}", temporaries(&dir));
+}

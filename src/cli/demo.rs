@@ -1,7 +1,7 @@
 //! `nanotele demo`: the paper end to end (Fig. 9).
 
-use super::{Failure, ScenarioArgs, failed};
-use nanotele_lab::demo::{DemoOptions, run_demo, table};
+use super::{Failure, ScenarioArgs, failed, interrupted};
+use nanotele_lab::demo::{DemoError, DemoOptions, run_demo_until, table};
 use std::path::PathBuf;
 
 /// The paper end to end (Fig. 9): collect, train both networks, run the four cases on both
@@ -25,16 +25,23 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    let stop = super::stop_on_signal()?;
     let s = a.scenario.load()?;
     let start = std::time::Instant::now();
     let opts = DemoOptions {
         quick: a.quick,
         seed: a.seed,
     };
-    let summary = run_demo(&s, &a.out, opts, |step| {
+    let summary = run_demo_until(&s, &a.out, opts, stop, |step| {
         eprintln!("[{:5.1} s] {step}", start.elapsed().as_secs_f64());
     })
-    .map_err(failed)?;
+    .map_err(|e| match e {
+        DemoError::Interrupted { .. } => interrupted(format!(
+            "{e}; the stages before it written to {}, summary.json \"complete\": false",
+            a.out.display()
+        )),
+        e => failed(e),
+    })?;
     print!("{}", table(&summary));
     println!(
         "report: {} ({:.1} s)",

@@ -36,6 +36,7 @@ use nanotele_core::surrogate::lm::LmOptions;
 use nanotele_core::surrogate::model_file::ModelFile;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The overrides of the setting where the stability margin is gone (docs/model.md): a 250 Hz
 /// loop, a light fingertip grip, twice the paper's force scaling.
@@ -78,6 +79,21 @@ pub enum DemoError {
     /// Writing outputs failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Stopped on request (a signal) before stage `before`; the stages before it are written.
+    #[error("interrupted before stage {before}")]
+    Interrupted {
+        /// The stage not started.
+        before: &'static str,
+    },
+}
+
+/// What `summary.json` of an interrupted demo says.
+#[derive(Debug, Serialize)]
+pub struct InterruptedDemo {
+    /// Always false.
+    pub complete: bool,
+    /// The stage not started.
+    pub interrupted_before: &'static str,
 }
 
 /// Options of the demo.
@@ -631,12 +647,39 @@ pub fn run_demo(
     base: &Scenario,
     out: &Path,
     opts: DemoOptions,
+    progress: impl FnMut(&str),
+) -> Result<DemoSummary, DemoError> {
+    run_demo_until(base, out, opts, &AtomicBool::new(false), progress)
+}
+
+/// [`run_demo`], stopping before the next stage once `stop` is set: the stages done stay
+/// written (each file atomically), `summary.json` says `"complete": false` and the stage,
+/// and the error is [`DemoError::Interrupted`].
+pub fn run_demo_until(
+    base: &Scenario,
+    out: &Path,
+    opts: DemoOptions,
+    stop: &AtomicBool,
     mut progress: impl FnMut(&str),
 ) -> Result<DemoSummary, DemoError> {
+    let before = |stage: &'static str| -> Result<(), DemoError> {
+        if stop.load(Ordering::Relaxed) {
+            write_json(
+                &out.join("summary.json"),
+                &InterruptedDemo {
+                    complete: false,
+                    interrupted_before: stage,
+                },
+            )?;
+            return Err(DemoError::Interrupted { before: stage });
+        }
+        Ok(())
+    };
     let dirs = Dirs::create(out)?;
     let s = demo_scenario(base);
 
     // 1. training data on the physics environment
+    before("collect")?;
     progress(&format!(
         "collecting {} runs per material on the physics environment",
         opts.runs()
@@ -646,9 +689,11 @@ pub fn run_demo(
     let ds = Dataset::load(&dirs.data)?;
 
     // 2. both networks per material
+    before("train")?;
     let (networks, psi) = train_stage(&ds, &dirs, opts, &mut progress)?;
 
     // 3. the environment and the velocity estimate: Fig. 3 and Fig. 10
+    before("environment figures")?;
     progress("force curve and velocity estimation");
     let curves: Vec<(String, crate::experiment::force_curve::ForceCurve)> = psi
         .iter()
@@ -682,6 +727,7 @@ pub fn run_demo(
     };
 
     // 4. the four cases per material
+    before("material cases")?;
     let mut cases = Vec::new();
     let mut blind = Vec::new();
     let mut materials = Vec::new();
@@ -741,6 +787,7 @@ pub fn run_demo(
     }
 
     // 5. the setting where the margin is gone, on the 10 GPa sample (or the first)
+    before("margin gone")?;
     let mut margin_gone = None;
     if let Some(p) = psi
         .iter()
@@ -788,6 +835,7 @@ pub fn run_demo(
     }
 
     // 6. summary and report
+    before("report")?;
     let summary = DemoSummary {
         version: env!("CARGO_PKG_VERSION").into(),
         quick: opts.quick,

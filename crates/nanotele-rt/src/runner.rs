@@ -62,6 +62,9 @@ pub enum RunOutcome {
 /// Largest datagram the engine reads; anything longer is reported as oversized.
 const BUF_LEN: usize = 2048;
 
+/// Most datagrams read at the wake of one period (far more than a socket buffer holds).
+pub const MAX_DRAIN_PER_PERIOD: usize = 65_536;
+
 /// Run a session to its end.
 pub fn run<E: Environment, C: Clock, T: Transport>(
     engine: &mut Engine<E>,
@@ -85,6 +88,7 @@ fn run_inner<E: Environment, C: Clock, T: Transport>(
 ) -> io::Result<RunOutcome> {
     let mut buf = [0u8; BUF_LEN];
     let start = clock.now_ns();
+    // bound: connect_timeout_ns of clock time
     let first = loop {
         if let Some(t) = engine.pending_received_ns() {
             break t;
@@ -105,6 +109,8 @@ fn run_inner<E: Environment, C: Clock, T: Transport>(
     let mut t0 = (first + timing.offset_ns) as i128;
     let clip = (timing.period_ns / 100) as i128;
     let mut k: u64 = 0;
+    // bound: the engine finishes after its duration (plus at most the watchdog's ramp),
+    // and each pass waits for the clock to reach the next deadline
     loop {
         let deadline = (t0 + (k * timing.period_ns) as i128).max(0) as u64;
         loop {
@@ -123,7 +129,12 @@ fn run_inner<E: Environment, C: Clock, T: Transport>(
             }
         }
         let wake = clock.now_ns();
-        while let Some((n, from)) = transport.wait(&mut buf, 0)? {
+        // bound: a flood arriving faster than it is read cannot hold the period back; what
+        // is left waits in the socket for the next period
+        for _ in 0..MAX_DRAIN_PER_PERIOD {
+            let Some((n, from)) = transport.wait(&mut buf, 0)? else {
+                break;
+            };
             engine.intake(from, &buf[..n], clock.now_ns());
         }
         if let Some(arrival) = engine.pending_received_ns() {

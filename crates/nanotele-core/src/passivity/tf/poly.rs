@@ -98,10 +98,15 @@ pub(super) fn roots(p: &[f64]) -> Result<Vec<Complex<f64>>> {
     Ok(out)
 }
 
+/// Most factor-4 steps of one balancing scale: the exponent range of f64 (about 2100
+/// binary exponents) in steps of two.
+const BALANCE_STEPS: usize = 1100;
+
 /// Diagonal similarity balancing by powers of 2 (Parlett and Reinsch), which keeps the
 /// eigenvalues and improves their accuracy for badly scaled companion matrices.
 fn balance(m: &mut DMatrix<f64>) {
     let n = m.nrows();
+    // bound: at most 100 balancing sweeps (LAPACK gebal converges in a few)
     for _ in 0..100 {
         let mut converged = true;
         for i in 0..n {
@@ -119,11 +124,19 @@ fn balance(m: &mut DMatrix<f64>) {
             let s = c + r;
             let mut f = 1.0;
             let mut c2 = c;
-            while c2 < r / 2.0 {
+            // bound: each step moves c2 by a factor 4, so BALANCE_STEPS cross the whole
+            // exponent range of f64 (c and r are finite and > 0 here)
+            for _ in 0..BALANCE_STEPS {
+                if c2 >= r / 2.0 {
+                    break;
+                }
                 c2 *= 4.0;
                 f *= 2.0;
             }
-            while c2 > r * 2.0 {
+            for _ in 0..BALANCE_STEPS {
+                if c2 <= r * 2.0 {
+                    break;
+                }
                 c2 /= 4.0;
                 f /= 2.0;
             }
