@@ -233,7 +233,9 @@ pub fn collect_until(
     let jobs: Vec<(u32, usize, usize)> = (0..materials.len())
         .flat_map(|m| (0..n).map(move |k| ((m * n + k) as u32, m, k)))
         .collect();
-    let results: Vec<Result<Option<(RunMeta, Vec<DataRow>)>, CollectError>> = jobs
+    // per run: its metadata and rows, or None when it was interrupted
+    type Recorded = Option<(RunMeta, Vec<DataRow>)>;
+    let results: Vec<Result<Recorded, CollectError>> = jobs
         .par_iter()
         .map(|&(id, m, k)| {
             let mat = &materials[m];
