@@ -492,13 +492,36 @@ section! {
     /// The documented stability criterion of a run (see docs/model.md).
     #[derive(Copy)]
     pub struct StabilityParams {
-        /// Largest net energy the environment may put out [J]. Our default 0.05 J, about ten
-        /// times the work the operator does on the sample in the default task.
+        /// Largest net energy the environment may put out [J]; more is a verdict of
+        /// `unstable`. Our default 0.05 J, about ten times the work the operator does on the
+        /// sample in the default task (a study of large oscillations raises it).
         pub energy_bound_j: f64 = 0.05, allowed Positive;
-        /// RMS of the device velocity about its 20 ms moving average, in the last 100 ms window
-        /// of the run, above which an oscillation that has not decayed to half its early size
-        /// counts as sustained [m/s]. Our default 2 mm/s.
-        pub oscillation_threshold_m_per_s: f64 = 2e-3, allowed Positive;
+        /// Envelope of the detrended device velocity below which an oscillation no longer
+        /// matters [m/s]: a record whose last envelope window is under it is `stable` (the
+        /// oscillation has died down). Our default 5 mm/s: under 30 um of motion at the device
+        /// above 25 Hz, and above the 3 mm/s that the pull-off at the end of the default task
+        /// leaves in the last window.
+        pub oscillation_threshold_m_per_s: f64 = 5e-3, allowed Positive;
+        /// Length of the centred moving average subtracted from the device velocity to remove
+        /// the operator's own motion (the hand's 4 Hz response to the task) [s]. Our default
+        /// 20 ms: it keeps contact oscillations above about 25 Hz at full size and those
+        /// below in proportion, which leaves their growth rate unchanged; 0 subtracts nothing
+        /// (a study of slow oscillations without operator motion, such as the Z-width map).
+        pub detrend_window_s: f64 = 0.02, allowed Between(0.0, 10.0);
+        /// Length of the windows whose largest |detrended velocity| is the envelope [s]. Our
+        /// default 0.2 s: at least one full period of the slowest contact oscillation of the
+        /// Z-width study (5 Hz).
+        pub envelope_window_s: f64 = 0.2, allowed Between(1e-6, 10.0);
+        /// Fewest envelope windows after the first contact for a verdict other than
+        /// `undetermined` [-]. Our default 5 (1 s with the default windows).
+        pub min_windows: u32 = 5, allowed Integers::new(3, 1_000_000);
+        /// Growth rates within this band around zero are too close to call [1/s]. Our default
+        /// 0.01 1/s: a 2 % change over the 2 s of a short run.
+        pub rate_floor_per_s: f64 = 0.01, allowed Between(0.0, 1e3);
+        /// Growth of the envelope from its first window to its largest that is a verdict of
+        /// `unstable` whatever the fitted rate [-] (an oscillation that grew and then saturated
+        /// in a limit cycle). Our default 2.
+        pub growth_factor: f64 = 2.0, allowed Between(1.0, 1e6);
     }
 }
 

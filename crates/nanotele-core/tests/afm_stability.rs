@@ -26,7 +26,7 @@ fn paper_task_alpha_and_damping_on_both_samples() {
         let set = format!("tip_sample.youngs_modulus_pa={e}");
         let r = run(&scenario(&[&set, "damping.mode=adaptive"])).unwrap();
         let sm = &r.summary;
-        assert!(sm.stable, "E = {e}: {:?}", sm.stability);
+        assert!(sm.stable, "E = {e}: {:?}", sm.verdict);
         // Miller's alpha in contact is sigma T / 2 with sigma the rendered stiffness: about
         // 150 N/m at the device on both samples (notes: eq. 7 brings them close), so ~0.075
         assert!(
@@ -55,13 +55,13 @@ fn paper_task_alpha_and_damping_on_both_samples() {
 #[test]
 fn unstable_without_damping_stable_with_adaptive_damping() {
     let none = run(&scenario(&UNSTABLE)).unwrap().summary;
-    assert!(!none.stable, "{:?}", none.stability);
+    assert!(!none.stable, "{:?}", none.verdict);
     let adaptive = run(&scenario(
         &[UNSTABLE.as_slice(), &["damping.mode=adaptive"]].concat(),
     ))
     .unwrap()
     .summary;
-    assert!(adaptive.stable, "{:?}", adaptive.stability);
+    assert!(adaptive.stable, "{:?}", adaptive.verdict);
     assert!(adaptive.energy_generated_j < 0.5 * none.energy_generated_j);
     // Miller's condition explains it: alpha exceeds what device and hand dissipate
     let s = scenario(&UNSTABLE);

@@ -118,7 +118,7 @@ fn adaptive_damping_makes_every_case_decay() {
             assert!(
                 st.stable,
                 "adaptive, b = {b}: K {k} T {t} B {big_b}: {:?}",
-                st.stability
+                st.verdict
             );
         }
     }

@@ -23,9 +23,11 @@
 pub mod plant;
 pub mod summary;
 pub mod task;
+pub mod verdict;
 
 pub use plant::{DeviceOutOfBounds, Intent, Measurement, Plant};
-pub use summary::{Failure, Row, Run, RunEnd, Stability, Summary, SummaryAccumulator};
+pub use summary::{Failure, Row, Run, RunEnd, Summary, SummaryAccumulator};
+pub use verdict::{MillerMargin, Outcome, Verdict};
 
 use crate::control::{
     coupling::VirtualCoupling, damping::LocalController, velocity::VelocityEstimator,
@@ -300,7 +302,7 @@ pub fn run_loop<E: Environment>(s: &Scenario, mut lp: HapticLoop<E>) -> Run {
     // (force b* v applied to it), and the operator's (observer T F_h v).
     let observer = || PassivityObserver::new(t).expect("the scenario's period is validated");
     let (mut env_port, mut damper_port, mut operator_port) = (observer(), observer(), observer());
-    let mut acc = SummaryAccumulator::new(lp.env.penetration(), n);
+    let mut acc = SummaryAccumulator::new(lp.env.penetration(), lp.controller().delta_available, n);
     let mut rows = Vec::with_capacity(n);
     let mut failure = None;
     for _ in 0..n {

@@ -3,6 +3,7 @@
 //! verdict in `docs/model.md`).
 
 use super::task::Phase;
+use super::verdict::{MarginTracker, MillerMargin, Verdict, verdict};
 use crate::environment::EnvironmentRecord;
 use crate::physics::Block;
 use crate::scenario::Scenario;
@@ -80,24 +81,6 @@ impl std::fmt::Display for Failure {
     }
 }
 
-/// The stability verdict and its evidence (criterion in `docs/model.md`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Stability {
-    /// Stable: no divergence, bounded energy, no sustained oscillation after contact.
-    pub stable: bool,
-    /// The run did not diverge.
-    pub no_divergence: bool,
-    /// energy_generated_j stayed within the bound.
-    pub energy_bounded: bool,
-    /// Largest RMS of the device velocity about its 20 ms moving average over the 100 ms
-    /// windows of the first half of the time after the first contact [m/s].
-    pub early_oscillation_rms_m_per_s: f64,
-    /// The same RMS in the last window [m/s].
-    pub last_oscillation_rms_m_per_s: f64,
-    /// That RMS stayed under the threshold.
-    pub no_sustained_oscillation: bool,
-}
-
 /// Scalar results of a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
@@ -107,10 +90,13 @@ pub struct Summary {
     pub failure: Option<Failure>,
     /// Number of samples computed.
     pub samples: usize,
-    /// Stable by the documented criterion.
+    /// The verdict is `stable` (criterion in `docs/model.md`, "The stability verdict").
     pub stable: bool,
-    /// The criterion's parts.
-    pub stability: Stability,
+    /// The verdict: stable, unstable or undetermined, with its reason and evidence.
+    pub verdict: Verdict,
+    /// Miller's margin: smallest delta_available + b* - alpha, and whether the condition was
+    /// violated.
+    pub miller_margin: MillerMargin,
     /// Largest penetration depth at the samples [m] (0 if never in contact).
     pub max_penetration_m: f64,
     /// Smallest sampled tip force [N] (most attractive).
@@ -175,6 +161,7 @@ pub struct SummaryAccumulator {
     alpha_undefined: usize,
     injected_max: f64,
     injected_sum: f64,
+    margin: MarginTracker,
 }
 
 /// Largest of `acc` and `v`, NaN samples skipped.
@@ -184,8 +171,9 @@ fn fold(acc: f64, v: f64, pick: fn(f64, f64) -> f64) -> f64 {
 
 impl SummaryAccumulator {
     /// Start a run whose environment is at penetration `penetration_m` [m] before the first
-    /// sample (in contact when >= 0); `capacity` rows are expected.
-    pub fn new(penetration_m: f64, capacity: usize) -> Self {
+    /// sample (in contact when >= 0), with `delta_available` [N s/m] counted for Miller's
+    /// margin; `capacity` rows are expected.
+    pub fn new(penetration_m: f64, delta_available: f64, capacity: usize) -> Self {
         Self {
             in_contact: penetration_m >= 0.0,
             first_contact: None,
@@ -201,6 +189,7 @@ impl SummaryAccumulator {
             alpha_undefined: 0,
             injected_max: 0.0,
             injected_sum: 0.0,
+            margin: MarginTracker::new(delta_available),
         }
     }
 
@@ -231,23 +220,35 @@ impl SummaryAccumulator {
         self.alpha_undefined += usize::from(!alpha_ok);
         self.injected_max = fold(self.injected_max, row.injected_damping_n_s_per_m, f64::max);
         self.injected_sum += row.injected_damping_n_s_per_m;
+        self.margin.push(
+            time,
+            row.alpha_n_s_per_m,
+            row.injected_damping_n_s_per_m,
+            alpha_ok,
+        );
     }
 
     /// The summary of the run so far.
     pub fn finish(&self, s: &Scenario, end: RunEnd) -> Summary {
-        let stability = stability(
-            s,
+        let t = s.period_s();
+        let start = self
+            .first_contact
+            .map_or(0, |tc| ((tc / t).round() as usize).min(self.velocity.len()));
+        let verdict = verdict(
+            &s.stability,
+            t,
             &self.velocity,
-            end.failure.is_none(),
+            start,
+            end.failure.as_ref(),
             end.energy_generated_j,
-            self.first_contact,
         );
         Summary {
             complete: end.failure.is_none(),
             failure: end.failure,
             samples: self.samples,
-            stable: stability.stable,
-            stability,
+            stable: verdict.outcome == super::verdict::Outcome::Stable,
+            verdict,
+            miller_margin: self.margin.finish(),
             max_penetration_m: self.max_penetration,
             min_tip_force_n: self.min_tip_force,
             max_tip_force_n: self.max_tip_force,
@@ -285,53 +286,6 @@ pub struct RunEnd {
     pub phases: Vec<(Phase, f64)>,
 }
 
-/// The documented stability criterion: no divergence; the energy the environment put out
-/// stays under `stability.energy_bound_j`; and no sustained oscillation after contact. For the
-/// last, the time after the first contact (the whole run without contact) is cut into 100 ms
-/// windows and in each the RMS of the device velocity about its 20 ms moving average is taken;
-/// the oscillation is sustained when the last window's RMS exceeds
-/// `stability.oscillation_threshold_m_per_s` and has not decayed to half the largest RMS of
-/// the first half of the windows.
-fn stability(
-    s: &Scenario,
-    v: &[f64],
-    complete: bool,
-    generated: f64,
-    first_contact: Option<f64>,
-) -> Stability {
-    let t = s.period_s();
-    let half = ((0.010 / t).round() as usize).max(1);
-    let start = first_contact.map_or(0, |tc| ((tc / t) as usize).min(v.len()));
-    let win = ((0.1 / t).round() as usize).max(1);
-    let mut rms = Vec::new();
-    let mut i = start;
-    while i + win <= v.len() {
-        let mut sum = 0.0;
-        for j in i..i + win {
-            let (a, b) = (j.saturating_sub(half), (j + half + 1).min(v.len()));
-            let mean = v[a..b].iter().sum::<f64>() / (b - a) as f64;
-            sum += (v[j] - mean).powi(2);
-        }
-        rms.push((sum / win as f64).sqrt());
-        i += win;
-    }
-    let last = rms.last().copied().unwrap_or(0.0);
-    let early = rms[..rms.len().div_ceil(2)]
-        .iter()
-        .copied()
-        .fold(0.0, f64::max);
-    let sustained = last > s.stability.oscillation_threshold_m_per_s && last > 0.5 * early;
-    let energy_bounded = generated <= s.stability.energy_bound_j;
-    Stability {
-        stable: complete && energy_bounded && !sustained,
-        no_divergence: complete,
-        energy_bounded,
-        early_oscillation_rms_m_per_s: early,
-        last_oscillation_rms_m_per_s: last,
-        no_sustained_oscillation: !sustained,
-    }
-}
-
 impl std::fmt::Display for Summary {
     /// The one-line summary `nanotele run` prints.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -339,13 +293,28 @@ impl std::fmt::Display for Summary {
             f,
             "{} samples, {}, max penetration {:.3} nm, max device force {:.3} N, energy generated {:.3e} J, alpha max {:.4} N s/m, b* max {:.4} N s/m, injection dissipated {:.3e} J",
             self.samples,
-            if self.stable { "stable" } else { "UNSTABLE" },
+            match self.verdict.outcome {
+                super::verdict::Outcome::Stable => "stable".to_string(),
+                super::verdict::Outcome::Unstable =>
+                    format!("UNSTABLE ({})", self.verdict.reason),
+                super::verdict::Outcome::Undetermined =>
+                    format!("stability undetermined ({})", self.verdict.reason),
+            },
             self.max_penetration_m * 1e9,
             self.max_device_force_n,
             self.energy_generated_j,
             self.alpha_max,
             self.injected_damping_max,
             self.dissipated_by_injection_j,
-        )
+        )?;
+        let m = &self.miller_margin;
+        if let (true, Some(min), Some(t)) = (m.violated, m.min_n_s_per_m, m.time_s) {
+            write!(
+                f,
+                "; Miller's condition violated at {} samples (margin down to {min:.4} N s/m at t = {t:.3} s)",
+                m.violated_samples
+            )?;
+        }
+        Ok(())
     }
 }
