@@ -11,6 +11,7 @@ mod force_curve;
 mod passivity;
 mod run;
 mod serve;
+mod sweep;
 mod train;
 mod velocity;
 
@@ -51,12 +52,15 @@ enum Command {
     Train(train::Args),
     Eval(eval::Args),
     Serve(serve::Args),
+    Sweep(sweep::Args),
+    SweepMerge(sweep::MergeArgs),
+    PlotSweep(sweep::PlotArgs),
 }
 
 /// An error with its exit status.
 pub struct Failure {
-    code: u8,
-    error: anyhow::Error,
+    pub code: u8,
+    pub error: anyhow::Error,
 }
 
 pub fn bad_input(e: impl Into<anyhow::Error>) -> Failure {
@@ -111,5 +115,8 @@ fn dispatch(cli: Cli) -> Result<(), Failure> {
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Serve(a) => serve::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::SweepMerge(a) => sweep::merge(a),
+        Command::PlotSweep(a) => sweep::plot(a),
     }
 }

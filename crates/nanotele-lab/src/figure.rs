@@ -63,7 +63,7 @@ const SPAN: [RGBColor; 4] = [
     RGBColor(240, 200, 230),
 ];
 
-fn register_font() {
+pub(crate) fn register_font() {
     static DONE: OnceLock<()> = OnceLock::new();
     DONE.get_or_init(|| {
         // the font bytes are valid TrueType; a failure would only lose the text
@@ -77,7 +77,7 @@ fn register_font() {
 
 /// A tick label: plain decimals for ordinary magnitudes, exponent form otherwise, and an
 /// exact "0" for values that are zero up to rounding.
-fn tick(v: f64) -> String {
+pub(crate) fn tick(v: f64) -> String {
     let a = v.abs();
     if a < 1e-12 {
         "0".into()

@@ -19,4 +19,5 @@ pub mod figure;
 pub mod output;
 pub mod record;
 pub mod report;
+pub mod sweep;
 pub mod table;

@@ -295,8 +295,7 @@ impl std::fmt::Display for Summary {
             self.samples,
             match self.verdict.outcome {
                 super::verdict::Outcome::Stable => "stable".to_string(),
-                super::verdict::Outcome::Unstable =>
-                    format!("UNSTABLE ({})", self.verdict.reason),
+                super::verdict::Outcome::Unstable => format!("UNSTABLE ({})", self.verdict.reason),
                 super::verdict::Outcome::Undetermined =>
                     format!("stability undetermined ({})", self.verdict.reason),
             },

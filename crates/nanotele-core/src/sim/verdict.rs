@@ -315,7 +315,10 @@ mod tests {
                 let v = signal(rate, 0.05, seconds);
                 let vd = verdict(&params(), 1e-3, &v, 0, None, 0.0);
                 let got = vd.growth_rate_per_s.unwrap();
-                assert!((got - rate).abs() < 0.02 * rate.abs(), "{rate} {seconds}: {vd:?}");
+                assert!(
+                    (got - rate).abs() < 0.02 * rate.abs(),
+                    "{rate} {seconds}: {vd:?}"
+                );
             }
         }
     }
@@ -335,7 +338,13 @@ mod tests {
         let v: Vec<f64> = signal(0.0, 0.05, 2.0)
             .iter()
             .enumerate()
-            .map(|(k, x)| x * if k < 500 { k as f64 / 100.0 } else { (-(k as f64 - 500.0) / 100.0).exp() * 5.0 })
+            .map(|(k, x)| {
+                x * if k < 500 {
+                    k as f64 / 100.0
+                } else {
+                    (-(k as f64 - 500.0) / 100.0).exp() * 5.0
+                }
+            })
             .collect();
         let settled = verdict(&p, 1e-3, &v, 0, None, 0.0);
         assert_eq!(settled.outcome, Outcome::Stable, "{settled:?}");

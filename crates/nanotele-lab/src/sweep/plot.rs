@@ -1,0 +1,491 @@
+//! Stability maps of a sweep over two keys (`nanotele plot-sweep DIR`, `sweep --plot`): the
+//! verdict as a coloured grid and the envelope's growth rate as a heat map, with the analytic
+//! boundary where one exists (the sampled wall: b = K T / 2 - B) and Miller's boundary (where
+//! the margin delta + b* - alpha changes sign) drawn over them. One pair of maps per value of
+//! the other swept keys; PNG and SVG, and an HTML page of the sweep.
+
+use super::{SweepError, SweepFile, read_points, read_sweep_file};
+use crate::output::{OutputError, write_atomic};
+use crate::report::html::FigureRef;
+use askama::Template;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One cell of a map.
+#[derive(Debug, Clone)]
+struct Cell {
+    x: f64,
+    y: f64,
+    verdict: String,
+    rate: Option<f64>,
+    margin: Option<f64>,
+}
+
+/// Edges between sorted distinct values (midpoints; half a step beyond the ends).
+fn edges(values: &[f64]) -> Vec<f64> {
+    let n = values.len();
+    if n == 1 {
+        let d = values[0].abs().max(1.0) * 0.5;
+        return vec![values[0] - d, values[0] + d];
+    }
+    let mut e = Vec::with_capacity(n + 1);
+    e.push(values[0] - 0.5 * (values[1] - values[0]));
+    for w in values.windows(2) {
+        e.push(0.5 * (w[0] + w[1]));
+    }
+    e.push(values[n - 1] + 0.5 * (values[n - 1] - values[n - 2]));
+    e
+}
+
+fn parse(v: &str) -> Option<f64> {
+    v.parse::<f64>().ok().filter(|x| x.is_finite())
+}
+
+/// A map's data: distinct x and y values and the cells.
+struct MapData {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    cells: Vec<Cell>,
+}
+
+fn distinct(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+const STABLE: RGBColor = RGBColor(120, 190, 120);
+const UNSTABLE: RGBColor = RGBColor(215, 80, 70);
+const UNDETERMINED: RGBColor = RGBColor(170, 170, 170);
+
+fn rate_colour(rate: f64, scale: f64) -> RGBColor {
+    // diverging: blue (decaying) - white - red (growing), saturating at +-scale
+    let f = (rate / scale).clamp(-1.0, 1.0);
+    let lerp = |a: u8, b: u8, t: f64| (a as f64 + (b as f64 - a as f64) * t).round() as u8;
+    if f < 0.0 {
+        let t = -f;
+        RGBColor(lerp(255, 40, t), lerp(255, 90, t), lerp(255, 200, t))
+    } else {
+        RGBColor(lerp(255, 200, f), lerp(255, 40, f), lerp(255, 40, f))
+    }
+}
+
+/// What to draw over a map.
+#[derive(Debug, Clone, Copy)]
+enum Layer {
+    Verdict,
+    Rate,
+}
+
+/// The wall's boundary b = K T / 2 - B, when the map's axes are the device damping and the
+/// wall stiffness: the points of the line in (x, y).
+fn wall_boundary(
+    x_key: &str,
+    y_key: &str,
+    ys: &[f64],
+    xs: &[f64],
+    period: f64,
+    wall_b: f64,
+) -> Option<Vec<(f64, f64)>> {
+    let (kmin, kmax) = match (x_key, y_key) {
+        ("device.damping_n_s_per_m", "wall.stiffness_n_per_m") => (ys[0], ys[ys.len() - 1]),
+        ("wall.stiffness_n_per_m", "device.damping_n_s_per_m") => (xs[0], xs[xs.len() - 1]),
+        _ => return None,
+    };
+    let line: Vec<(f64, f64)> = (0..=100)
+        .map(|i| {
+            let k = kmin + (kmax - kmin) * i as f64 / 100.0;
+            let b = k * period / 2.0 - wall_b;
+            if x_key == "device.damping_n_s_per_m" {
+                (b, k)
+            } else {
+                (k, b)
+            }
+        })
+        .collect();
+    Some(line)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw_map<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_key: &str,
+    y_key: &str,
+    data: &MapData,
+    layer: Layer,
+    boundary: Option<&[(f64, f64)]>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let xe = edges(&data.xs);
+    let ye = edges(&data.ys);
+    let (x0, x1) = (xe[0], xe[xe.len() - 1]);
+    let (y0, y1) = (ye[0], ye[ye.len() - 1]);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .right_y_label_area_size(20)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x_key)
+        .y_desc(y_key)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .x_label_formatter(&|v| crate::figure::tick(*v))
+        .y_label_formatter(&|v| crate::figure::tick(*v))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let scale = data
+        .cells
+        .iter()
+        .filter_map(|c| c.rate)
+        .map(f64::abs)
+        .fold(0.0, f64::max)
+        .max(1e-6);
+    let ix = |v: f64| data.xs.partition_point(|&x| x < v);
+    let iy = |v: f64| data.ys.partition_point(|&y| y < v);
+    for c in &data.cells {
+        let (i, j) = (ix(c.x), iy(c.y));
+        let colour = match layer {
+            Layer::Verdict => match c.verdict.as_str() {
+                "stable" => STABLE,
+                "unstable" => UNSTABLE,
+                _ => UNDETERMINED,
+            },
+            Layer::Rate => c.rate.map_or(UNDETERMINED, |r| rate_colour(r, scale)),
+        };
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(xe[i], ye[j]), (xe[i + 1], ye[j + 1])],
+                colour.filled(),
+            )))
+            .map_err(|e| e.to_string())?;
+    }
+    // Miller's boundary: cell sides where the margin changes sign
+    let mut grid: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    for c in &data.cells {
+        if let Some(m) = c.margin {
+            grid.insert((ix(c.x), iy(c.y)), m);
+        }
+    }
+    let mut sides = Vec::new();
+    for (&(i, j), &m) in &grid {
+        if let Some(&r) = grid.get(&(i + 1, j)) {
+            if (m >= 0.0) != (r >= 0.0) {
+                sides.push([(xe[i + 1], ye[j]), (xe[i + 1], ye[j + 1])]);
+            }
+        }
+        if let Some(&u) = grid.get(&(i, j + 1)) {
+            if (m >= 0.0) != (u >= 0.0) {
+                sides.push([(xe[i], ye[j + 1]), (xe[i + 1], ye[j + 1])]);
+            }
+        }
+    }
+    let miller_style = BLACK.stroke_width(2);
+    for (k, s) in sides.iter().enumerate() {
+        let series = chart
+            .draw_series(std::iter::once(PathElement::new(s.to_vec(), miller_style)))
+            .map_err(|e| e.to_string())?;
+        if k == 0 {
+            series
+                .label("Miller: delta + b* = alpha (margin 0)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], miller_style));
+        }
+    }
+    if let Some(line) = boundary {
+        let style = RGBColor(20, 20, 160).stroke_width(3);
+        let pts: Vec<(f64, f64)> = line
+            .iter()
+            .copied()
+            .filter(|p| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1)
+            .collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(pts, style)))
+            .map_err(|e| e.to_string())?
+            .label("wall: b = K T / 2 - B")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    if matches!(layer, Layer::Verdict) {
+        for (name, c) in [
+            ("stable", STABLE),
+            ("unstable", UNSTABLE),
+            ("undetermined", UNDETERMINED),
+        ] {
+            chart
+                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+                .map_err(|e| e.to_string())?
+                .label(name)
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
+        }
+    } else {
+        for (name, r) in [("decaying", -scale), ("growing", scale)] {
+            let c = rate_colour(r, scale);
+            chart
+                .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())
+                .map_err(|e| e.to_string())?
+                .label(format!("{name} ({:+.3} 1/s)", r))
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], c.filled()));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// A rendered map.
+#[derive(Debug, Clone)]
+pub struct MapFigure {
+    /// Title.
+    pub title: String,
+    /// PNG path.
+    pub png: PathBuf,
+    /// SVG path.
+    pub svg: PathBuf,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render(
+    dir: &Path,
+    name: &str,
+    title: &str,
+    x_key: &str,
+    y_key: &str,
+    data: &MapData,
+    layer: Layer,
+    boundary: Option<&[(f64, f64)]>,
+) -> Result<MapFigure, OutputError> {
+    crate::figure::register_font();
+    let png = dir.join(format!("{name}.png"));
+    let svg = dir.join(format!("{name}.svg"));
+    let enc = |p: &Path, detail: String| OutputError::Encode {
+        path: p.display().to_string(),
+        detail,
+    };
+    let tmp = dir.join(format!(".{name}.partial.png"));
+    draw_map(
+        BitMapBackend::new(&tmp, crate::figure::SIZE).into_drawing_area(),
+        title,
+        x_key,
+        y_key,
+        data,
+        layer,
+        boundary,
+    )
+    .map_err(|e| enc(&png, e))?;
+    std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
+        path: png.display().to_string(),
+        source,
+    })?;
+    let mut text = String::new();
+    draw_map(
+        SVGBackend::with_string(&mut text, crate::figure::SIZE).into_drawing_area(),
+        title,
+        x_key,
+        y_key,
+        data,
+        layer,
+        boundary,
+    )
+    .map_err(|e| enc(&svg, e))?;
+    write_atomic(&svg, |w| {
+        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| e.to_string())
+    })?;
+    Ok(MapFigure {
+        title: title.into(),
+        png,
+        svg,
+    })
+}
+
+/// The sweep page.
+#[derive(Template)]
+#[template(path = "sweep.html")]
+struct SweepPage {
+    title: String,
+    description: String,
+    counts: super::Counts,
+    keys: String,
+    figures: Vec<FigureRef>,
+}
+
+/// Draw the maps of the sweep in `dir` over `x_key` and `y_key` (default: the first two swept
+/// keys) into `dir/maps`, and write `dir/sweep.html`. Returns the figures.
+pub fn plot_sweep(
+    dir: &Path,
+    x_key: Option<&str>,
+    y_key: Option<&str>,
+    description: &str,
+) -> Result<Vec<MapFigure>, SweepError> {
+    let file: SweepFile = read_sweep_file(dir)?;
+    let (header, rows) = read_points(dir)?;
+    let keys = &file.keys;
+    let pick = |k: Option<&str>, i: usize| -> Result<String, SweepError> {
+        match k {
+            Some(k) if keys.iter().any(|x| x == k) => Ok(k.to_string()),
+            Some(k) => Err(SweepError::Merge(format!(
+                "{k} is not a swept key of {} (swept: {})",
+                dir.display(),
+                keys.join(", ")
+            ))),
+            None => keys.get(i).cloned().ok_or_else(|| {
+                SweepError::Merge(format!(
+                    "a map needs two swept keys; {} sweeps {}",
+                    dir.display(),
+                    keys.join(", ")
+                ))
+            }),
+        }
+    };
+    let xk = pick(x_key, 0)?;
+    let yk = pick(y_key, if xk == keys[0] { 1 } else { 0 })?;
+    if xk == yk {
+        return Err(SweepError::Merge(format!("x and y are both {xk}")));
+    }
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (cx, cy) = (col(&xk).unwrap_or(0), col(&yk).unwrap_or(0));
+    let (cv, cr, cm) = (
+        col("stable").unwrap_or(0),
+        col("growth_rate_per_s").unwrap_or(0),
+        col("miller_margin_min_n_s_per_m").unwrap_or(0),
+    );
+    let others: Vec<(String, usize)> = keys
+        .iter()
+        .filter(|k| **k != xk && **k != yk)
+        .filter_map(|k| col(k).map(|c| (k.clone(), c)))
+        .collect();
+    // facets: one map per combination of the other keys' values
+    let mut facets: BTreeMap<Vec<String>, Vec<Cell>> = BTreeMap::new();
+    for r in &rows {
+        let (Some(x), Some(y)) = (parse(&r[cx]), parse(&r[cy])) else {
+            continue;
+        };
+        let key: Vec<String> = others.iter().map(|(_, c)| r[*c].clone()).collect();
+        facets.entry(key).or_default().push(Cell {
+            x,
+            y,
+            verdict: r[cv].clone(),
+            rate: parse(&r[cr]),
+            margin: parse(&r[cm]),
+        });
+    }
+    let maps = dir.join("maps");
+    std::fs::create_dir_all(&maps).map_err(|source| OutputError::Io {
+        path: maps.display().to_string(),
+        source,
+    })?;
+    let base: nanotele_core::scenario::Scenario =
+        serde_json::from_value(file.base_scenario.clone()).map_err(|e| SweepError::Read {
+            path: dir.join("sweep.json").display().to_string(),
+            detail: e.to_string(),
+        })?;
+    let mut figs = Vec::new();
+    for (n, (facet, cells)) in facets.iter().enumerate() {
+        let data = MapData {
+            xs: distinct(cells.iter().map(|c| c.x).collect()),
+            ys: distinct(cells.iter().map(|c| c.y).collect()),
+            cells: cells.clone(),
+        };
+        let label: Vec<String> = others
+            .iter()
+            .zip(facet)
+            .map(|((k, _), v)| format!("{k} = {v}"))
+            .collect();
+        let suffix = if label.is_empty() {
+            String::new()
+        } else {
+            format!(", {}", label.join(", "))
+        };
+        // the wall's B and T: from this facet if swept, else the base scenario
+        let wall_b = others
+            .iter()
+            .zip(facet)
+            .find(|((k, _), _)| k == "wall.damping_n_s_per_m")
+            .and_then(|(_, v)| parse(v))
+            .unwrap_or(base.wall.damping_n_s_per_m);
+        let period = others
+            .iter()
+            .zip(facet)
+            .find(|((k, _), _)| k == "sampling.rate_hz")
+            .and_then(|(_, v)| parse(v))
+            .map_or(base.period_s(), |r| 1.0 / r);
+        let boundary = wall_boundary(&xk, &yk, &data.ys, &data.xs, period, wall_b);
+        for (layer, what) in [(Layer::Verdict, "verdict"), (Layer::Rate, "growth rate")] {
+            let name = format!(
+                "map{n:02}_{}",
+                if matches!(layer, Layer::Verdict) {
+                    "verdict"
+                } else {
+                    "rate"
+                }
+            );
+            figs.push(render(
+                &maps,
+                &name,
+                &format!("{what}{suffix}"),
+                &xk,
+                &yk,
+                &data,
+                layer,
+                boundary.as_deref(),
+            )?);
+        }
+    }
+    let refs: Vec<FigureRef> = figs
+        .iter()
+        .map(|f| {
+            let mut r = FigureRef::load(
+                &f.title,
+                "Colour: the verdict (or the fitted growth rate of the contact oscillation's envelope); black: where Miller's margin delta + b* - alpha changes sign; blue line: the sampled wall's boundary b = K T / 2 - B where the axes are the wall's.",
+                &f.png,
+                &f.svg,
+            )?;
+            r.svg = format!("maps/{}", r.svg);
+            Ok(r)
+        })
+        .collect::<Result<_, OutputError>>()?;
+    let page = SweepPage {
+        title: format!(
+            "Stability map: {}",
+            file.spec.study.clone().unwrap_or_else(|| keys.join(" x "))
+        ),
+        description: description.to_string(),
+        counts: file.counts.clone(),
+        keys: keys.join(", "),
+        figures: refs,
+    };
+    crate::report::html::write_page(&dir.join("sweep.html"), &page)?;
+    Ok(figs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edges_bracket_the_values() {
+        let e = edges(&[1.0, 2.0, 4.0]);
+        assert_eq!(e, vec![0.5, 1.5, 3.0, 5.0]);
+        assert_eq!(edges(&[2.0]).len(), 2);
+    }
+
+    #[test]
+    fn rate_colours_saturate() {
+        assert_eq!(rate_colour(0.0, 1.0), RGBColor(255, 255, 255));
+        assert_eq!(rate_colour(5.0, 1.0), rate_colour(1.0, 1.0));
+    }
+}
