@@ -512,16 +512,22 @@ section! {
         /// default 0.2 s: at least one full period of the slowest contact oscillation of the
         /// Z-width study (5 Hz).
         pub envelope_window_s: f64 = 0.2, allowed Between(1e-6, 10.0);
+        /// Span of the record after the first contact that the verdict reads [s]: the
+        /// contact oscillation right after it is excited, before a growing one saturates
+        /// against the contact's nonlinearity; a longer record gives the same verdict. Our
+        /// default 1.5 s (the default task is in contact for 2.1 s).
+        pub analysis_s: f64 = 1.5, allowed Between(1e-3, 1e6);
         /// Fewest envelope windows after the first contact for a verdict other than
         /// `undetermined` [-]. Our default 5 (1 s with the default windows).
         pub min_windows: u32 = 5, allowed Integers::new(3, 1_000_000);
         /// Growth rates within this band around zero are too close to call [1/s]. Our default
         /// 0.01 1/s: a 2 % change over the 2 s of a short run.
         pub rate_floor_per_s: f64 = 0.01, allowed Between(0.0, 1e3);
-        /// Growth of the envelope from its first window to its largest that is a verdict of
-        /// `unstable` whatever the fitted rate [-] (an oscillation that grew and then saturated
-        /// in a limit cycle). Our default 2.
-        pub growth_factor: f64 = 2.0, allowed Between(1.0, 1e6);
+        /// Growth of the envelope from its first window to its largest that, with the last
+        /// window still at half the largest, is a verdict of `unstable` whatever the fitted
+        /// rate [-] (an oscillation that grew and saturated in a limit cycle; a decaying
+        /// linear oscillation never exceeds its first window). Our default 1.25.
+        pub growth_factor: f64 = 1.25, allowed Between(1.0, 1e6);
     }
 }
 

@@ -72,3 +72,17 @@ fn unstable_without_damping_stable_with_adaptive_damping() {
         none.alpha_max
     );
 }
+
+/// A 10 Hz loop: 30 samples, Miller's alpha (7.75 N s/m) far above the 0.01 N s/m the device
+/// dissipates. Not called stable, and the violated margin is flagged.
+#[test]
+fn a_10_hz_loop_is_not_called_stable_and_flags_the_violated_margin() {
+    let sm = run(&scenario(&["sampling.rate_hz=10"])).unwrap().summary;
+    assert_eq!(sm.samples, 30);
+    assert!(!sm.stable, "{:?}", sm.verdict);
+    assert_ne!(sm.verdict.outcome, nanotele_core::sim::Outcome::Stable);
+    let m = sm.miller_margin;
+    assert!(m.violated && m.violated_samples > 0);
+    let min = m.min_n_s_per_m.unwrap();
+    assert!((min - (0.01 - 7.7459)).abs() < 0.01, "margin {min}");
+}

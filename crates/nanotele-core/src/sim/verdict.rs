@@ -1,8 +1,10 @@
 //! The stability verdict of a run, and Miller's margin beside it (`docs/model.md`, "The
 //! stability verdict").
 //!
-//! The verdict reads the device velocity after the first contact (the whole record without
-//! contact). The operator's own motion is removed by a centred moving average
+//! The verdict reads the device velocity over `stability.analysis_s` after the first contact
+//! (the start of the record without contact): the oscillation right after it is excited, before
+//! a growing one saturates against the contact's nonlinearity. A longer record gives the same
+//! samples to read, so the same verdict. The operator's own motion is removed by a centred moving average
 //! (`stability.detrend_window_s`), evaluated only where its window lies wholly inside the
 //! record, so the record's edges do not distort it. The envelope is the largest |detrended
 //! velocity| in consecutive windows of `stability.envelope_window_s`; a least-squares line
@@ -225,12 +227,14 @@ pub fn verdict(
     }
 }
 
-/// The envelope windows (centre time [s], largest |detrended velocity| [m/s]) after `start`.
+/// The envelope windows (centre time [s], largest |detrended velocity| [m/s]) over the
+/// analysis span after `start`.
 fn envelope(p: &StabilityParams, t: f64, v: &[f64], start: usize) -> Vec<(f64, f64)> {
     let half = (p.detrend_window_s / (2.0 * t)).round() as usize;
     // detrended samples exist where the whole centred window lies inside the record
     let lo = start.max(half);
-    let hi = v.len().saturating_sub(half);
+    let span = (p.analysis_s / t).round() as usize;
+    let hi = v.len().saturating_sub(half).min(start.saturating_add(span));
     if hi <= lo {
         return Vec::new();
     }
@@ -313,7 +317,11 @@ mod tests {
         for rate in [-2.0, -0.3, 0.3, 1.5] {
             for seconds in [2.0, 8.0] {
                 let v = signal(rate, 0.05, seconds);
-                let vd = verdict(&params(), 1e-3, &v, 0, None, 0.0);
+                let p = StabilityParams {
+                    analysis_s: seconds,
+                    ..params()
+                };
+                let vd = verdict(&p, 1e-3, &v, 0, None, 0.0);
                 let got = vd.growth_rate_per_s.unwrap();
                 assert!(
                     (got - rate).abs() < 0.02 * rate.abs(),

@@ -22,6 +22,30 @@ struct Cell {
     margin: Option<f64>,
 }
 
+/// A key with its unit, read from the suffix of its name (the scenario's naming rule).
+pub fn axis_label(key: &str) -> String {
+    const UNITS: [(&str, &str); 12] = [
+        ("_n_s_per_m", "N s/m"),
+        ("_n_per_m", "N/m"),
+        ("_m_per_s", "m/s"),
+        ("_per_s", "1/s"),
+        ("_kg", "kg"),
+        ("_hz", "Hz"),
+        ("_pa", "Pa"),
+        ("_j", "J"),
+        ("_n", "N"),
+        ("_s", "s"),
+        ("_m", "m"),
+        ("scaling.force", "-"),
+    ];
+    for (suffix, unit) in UNITS {
+        if key.ends_with(suffix) {
+            return format!("{key} [{unit}]");
+        }
+    }
+    key.to_string()
+}
+
 /// Edges between sorted distinct values (midpoints; half a step beyond the ends).
 fn edges(values: &[f64]) -> Vec<f64> {
     let n = values.len();
@@ -130,14 +154,13 @@ where
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(84)
-        .right_y_label_area_size(20)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc(x_key)
-        .y_desc(y_key)
+        .x_desc(axis_label(x_key))
+        .y_desc(axis_label(y_key))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .x_label_formatter(&|v| crate::figure::tick(*v))
@@ -475,6 +498,19 @@ pub fn plot_sweep(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn axis_labels_carry_units() {
+        assert_eq!(
+            axis_label("device.damping_n_s_per_m"),
+            "device.damping_n_s_per_m [N s/m]"
+        );
+        assert_eq!(
+            axis_label("wall.stiffness_n_per_m"),
+            "wall.stiffness_n_per_m [N/m]"
+        );
+        assert_eq!(axis_label("sampling.rate_hz"), "sampling.rate_hz [Hz]");
+    }
 
     #[test]
     fn edges_bracket_the_values() {

@@ -149,6 +149,7 @@ impl SweepSpec {
         if count > 1_000_000 {
             return Err(syntax("--grid", arg, "COUNT must be <= 1000000"));
         }
+        self.remove(key);
         self.grids.push(Grid {
             key: key.into(),
             start,
@@ -166,6 +167,7 @@ impl SweepSpec {
         if values.iter().any(String::is_empty) {
             return Err(syntax("--list", arg, "empty value: expected KEY=V1,V2,..."));
         }
+        self.remove(key);
         self.lists.push(List {
             key: key.into(),
             values,
@@ -185,6 +187,7 @@ impl SweepSpec {
         if lo > hi {
             return Err(syntax("--range", arg, format!("LO {lo} > HI {hi}")));
         }
+        self.remove(key);
         self.ranges.push(Range {
             key: key.into(),
             lo,
@@ -192,6 +195,14 @@ impl SweepSpec {
             log: false,
         });
         Ok(())
+    }
+
+    /// Drop every axis over `key`: a later axis over a key replaces an earlier one (so a
+    /// study's axes can be narrowed from the command line).
+    fn remove(&mut self, key: &str) {
+        self.grids.retain(|g| g.key != key);
+        self.lists.retain(|l| l.key != key);
+        self.ranges.retain(|r| r.key != key);
     }
 
     /// Mark `--log KEY`: that grid or range is spaced evenly in log10.
