@@ -152,10 +152,54 @@ section! {
     }
 }
 
+/// Which tip-sample force law the slave side uses (`physics::tip_sample`, docs/model.md
+/// "Contact mechanics").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum ContactModel {
+    /// DMT with van der Waals attraction, eq. 2 of the paper (default).
+    Dmt,
+    /// Hertz: elastic sphere on a half-space, no adhesion.
+    Hertz,
+    /// Johnson-Kendall-Roberts: adhesion inside the contact, with its hysteresis.
+    Jkr,
+    /// Maugis-Dugdale: the DMT-JKR transition, lambda = `maugis_lambda_per_tabor` mu.
+    MaugisDugdale,
+    /// Hertzian contact on a standard linear solid (Lee-Radok / Ting), no adhesion.
+    Viscoelastic,
+}
+
+impl ContactModel {
+    /// Every model, in the order of the figures.
+    pub const ALL: [ContactModel; 5] = [
+        ContactModel::Dmt,
+        ContactModel::Hertz,
+        ContactModel::Jkr,
+        ContactModel::MaugisDugdale,
+        ContactModel::Viscoelastic,
+    ];
+
+    /// The model's name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            ContactModel::Dmt => "dmt",
+            ContactModel::Hertz => "hertz",
+            ContactModel::Jkr => "jkr",
+            ContactModel::MaugisDugdale => "maugis-dugdale",
+            ContactModel::Viscoelastic => "viscoelastic",
+        }
+    }
+}
+
 section! {
-    /// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) and an optional meniscus.
+    /// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) or another contact
+    /// law (`model`), and an optional meniscus.
     #[derive(Copy)]
     pub struct TipSampleParams |t, _| {
+        /// Force law: dmt | hertz | jkr | maugis-dugdale | viscoelastic. Paper: DMT (eq. 2), the
+        /// default.
+        pub model: ContactModel = ContactModel::Dmt;
         /// Hamaker constant H [J]. Paper, section 5: 1e-19.
         pub hamaker_j: f64 = 1e-19, allowed NonNegative;
         /// Tip radius R [m]. Paper, section 5: 20 nm.
@@ -176,6 +220,19 @@ section! {
         /// meniscus is off.
         pub meniscus_rupture_m: f64 = 2e-9,
             allowed Between(t.intermolecular_distance_m * (1.0 + 1e-9), 1e-6);
+        /// Maugis-Dugdale lambda over Tabor's mu [-]: lambda = this * mu, with mu from H, R,
+        /// a0, E*. Johnson & Greenwood (1997): 1.16, for a Dugdale stress equal to the
+        /// Lennard-Jones maximum stress 1.03 w / z0 (Dugdale range 0.97 a0). Allowed
+        /// [0.1, 10]: a Dugdale range from 0.11 to 11 a0.
+        pub maugis_lambda_per_tabor: f64 = 1.16, allowed Between(0.1, 10.0);
+        /// Viscoelastic sample: instantaneous over relaxed modulus E_0 / E_inf [-] of the
+        /// standard linear solid; `youngs_modulus_pa` is the relaxed modulus E_inf. Our
+        /// default 2 (a polymer above its glass transition; the paper has no viscous sample).
+        pub viscoelastic_modulus_ratio: f64 = 2.0, allowed Between(1.0, 1e3);
+        /// Viscoelastic sample: relaxation time tau [s] of the standard linear solid at
+        /// constant indentation. Our default 0.1 s, the time the default task takes to
+        /// indent (2.5 nm at 15 nm/s), where the rate dependence is largest.
+        pub viscoelastic_relaxation_time_s: f64 = 0.1, allowed Between(1e-9, 1e3);
     }
 }
 

@@ -18,7 +18,7 @@
 use super::{
     cantilever::Cantilever,
     stage::Stage,
-    tip_sample::{Dmt, Meniscus, TipSampleForce},
+    tip_sample::{ContactLaw, Meniscus, TipSampleForce},
 };
 use crate::integrate::{Discretisation, Etd2, StiffnessTable};
 use crate::scenario::{Scenario, StageLoad};
@@ -68,7 +68,7 @@ pub struct SampleReport {
 
 /// The slave side: stage + controller + cantilever + tip-sample force.
 #[derive(Debug, Clone)]
-pub struct SlaveSide<L: TipSampleForce = Dmt> {
+pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
     /// Piezo stage and controller.
     pub stage: Stage,
     /// Cantilever.
@@ -82,6 +82,8 @@ pub struct SlaveSide<L: TipSampleForce = Dmt> {
     /// State (x_s [m], x_s' [m/s], xi [m], xi' [m/s]).
     pub state: Vector4<f64>,
     fine: Discretisation<4, 2>,
+    fine_dt: f64,
+    coarse_dt: f64,
     n_fine: u32,
     n_coarse: u32,
     whole: Discretisation<4, 2>,
@@ -125,13 +127,14 @@ impl Integration {
     }
 }
 
-impl SlaveSide<Dmt> {
-    /// Build from a scenario, at rest (x_s = 0, xi at its static deflection). A penetration
-    /// beyond the tip radius stops the run (the DMT sphere-on-half-space model ends there).
+impl SlaveSide<ContactLaw> {
+    /// Build from a scenario with the force law of `tip_sample.model`, at rest (x_s = 0, xi at
+    /// its static deflection). A penetration beyond the tip radius stops the run (the
+    /// sphere-on-half-space models end there).
     pub fn from_scenario(s: &Scenario) -> Self {
         let stage = Stage::new(&s.stage, &s.slave_controller);
         let cantilever = Cantilever::new(&s.cantilever);
-        let law = Dmt::new(&s.tip_sample);
+        let law = ContactLaw::new(&s.tip_sample);
         let meniscus = Meniscus::new(&s.tip_sample);
         let mut side = Self::new(
             stage,
@@ -146,7 +149,7 @@ impl SlaveSide<Dmt> {
     }
 }
 
-impl<L: TipSampleForce> SlaveSide<L> {
+impl<L: TipSampleForce + Clone> SlaveSide<L> {
     /// Assemble the slave side with integration settings `settings`.
     pub fn new(
         stage: Stage,
@@ -169,6 +172,8 @@ impl<L: TipSampleForce> SlaveSide<L> {
             gap,
             state: Vector4::zeros(),
             fine: Discretisation::new(&a, &b, h_coarse / n_fine as f64),
+            fine_dt: h_coarse / n_fine as f64,
+            coarse_dt: h_coarse,
             n_fine,
             n_coarse,
             whole: Discretisation::new(&a, &b, t),
@@ -314,6 +319,12 @@ impl<L: TipSampleForce> SlaveSide<L> {
             + self.law.potential(self.separation())
     }
 
+    /// Energy the force law has booked as dissipated in the sample so far [J] (JKR and
+    /// Maugis-Dugdale snap-on and snap-off, viscous losses; 0 for DMT and Hertz).
+    pub fn sample_dissipated_j(&self) -> f64 {
+        self.law.dissipated_j()
+    }
+
     /// Power dissipated by the stage and cantilever dampers in state `z` [W].
     #[inline]
     pub fn dissipation_rate(&self, z: &Vector4<f64>) -> f64 {
@@ -345,12 +356,14 @@ impl<L: TipSampleForce> SlaveSide<L> {
         let mut done = false;
         if h0 - a0 > self.settings.far_field && !self.meniscus.formed {
             let saved = self.state;
+            let saved_law = self.law.clone();
             Self::etd2(
                 &self.whole,
                 1,
+                self.settings.period,
                 &mut self.state,
                 u,
-                &self.law,
+                &mut self.law,
                 &mut self.meniscus,
                 self.gap,
                 &mut r,
@@ -359,6 +372,7 @@ impl<L: TipSampleForce> SlaveSide<L> {
                 done = true;
             } else {
                 self.state = saved;
+                self.law = saved_law;
                 r = SampleReport {
                     tip_force: f_start,
                     min_tip_force: f_start,
@@ -414,7 +428,8 @@ impl<L: TipSampleForce> SlaveSide<L> {
             let h1 = sep(&z1);
             let smooth = (h0 <= a0) == (h1 <= a0)
                 && !(h1 > a0 && h1 - a0 < self.settings.fine_zone)
-                && (self.law.gradient(h1) - g_local).abs() <= self.settings.stiffness_tolerance;
+                && (self.law.gradient(h1) - g_local).abs() <= self.settings.stiffness_tolerance
+                && !self.law.event_at(h1);
             let mut m = self.meniscus;
             if m.enabled() {
                 m.update(h1);
@@ -422,6 +437,7 @@ impl<L: TipSampleForce> SlaveSide<L> {
             if smooth && m.formed == formed {
                 self.state = z1;
                 self.meniscus = m;
+                self.law.update(h1, self.coarse_dt);
                 let f = self.law.force(h1) + m.force();
                 r.tip_force = f;
                 r.min_tip_force = r.min_tip_force.min(f);
@@ -433,45 +449,48 @@ impl<L: TipSampleForce> SlaveSide<L> {
         Self::etd2(
             &self.fine,
             self.n_fine,
+            self.fine_dt,
             &mut self.state,
             u,
-            &self.law,
+            &mut self.law,
             &mut self.meniscus,
             self.gap,
             r,
         );
     }
 
-    /// `n` ETD2 steps ([`Etd2`]) with discretisation `d` under commanded position `u`, the tip
-    /// force fully explicit; updates the report's extremes, contact changes and step count.
+    /// `n` ETD2 steps ([`Etd2`]) of length `dt` with discretisation `d` under commanded
+    /// position `u`, the tip force fully explicit, the law's state updated after each; updates
+    /// the report's extremes, contact changes and step count.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn etd2(
         d: &Discretisation<4, 2>,
         n: u32,
+        dt: f64,
         z: &mut Vector4<f64>,
         u: f64,
-        law: &L,
+        law: &mut L,
         meniscus: &mut Meniscus,
         gap: f64,
         r: &mut SampleReport,
     ) {
-        let a0 = law.contact_separation();
         let step = Etd2::new(d, u);
         let sep = |z: &Vector4<f64>| gap - z[0] - z[2];
         let mut h = sep(z);
         let mut f0 = law.force(h) + meniscus.force();
-        let mut contact = h <= a0;
+        let mut contact = h <= law.contact_separation();
         for _ in 0..n {
             *z = step.step(z, f0, |p| law.force(sep(p)) + meniscus.force());
             h = sep(z);
             if meniscus.enabled() {
                 meniscus.update(h);
             }
+            law.update(h, dt);
             f0 = law.force(h) + meniscus.force();
             r.min_tip_force = r.min_tip_force.min(f0);
             r.max_tip_force = r.max_tip_force.max(f0);
-            let now = h <= a0;
+            let now = h <= law.contact_separation();
             r.contact_changes += u32::from(now != contact);
             contact = now;
         }
@@ -612,14 +631,41 @@ mod tests {
         );
     }
 
-    /// Energy balance of the continuous slave side through snap-in, contact and back: the work
-    /// of the commanded controller force equals the change of stored energy plus what the
-    /// dampers dissipated.
+    /// Energy balance of the continuous slave side through snap-in, contact and back, for
+    /// each force law: the work of the commanded controller force equals the change of stored
+    /// energy plus what the dampers dissipated plus what the law booked as dissipated in the
+    /// sample (JKR and MD snap-on and snap-off, the viscoelastic losses; zero for DMT and Hertz).
     #[test]
     fn energy_balance_through_contact() {
-        let s = Scenario::default();
+        for model in crate::scenario::ContactModel::ALL {
+            let mut s = Scenario::default();
+            s.tip_sample.model = model;
+            // a relaxation time of the order of the 300 us cycle, so that it dissipates
+            s.tip_sample.viscoelastic_relaxation_time_s = 1e-4;
+            let (imbalance, scale, sample) = balance(&s);
+            eprintln!(
+                "{}: imbalance {imbalance:e} of {scale:e}, sample dissipated {sample:e}",
+                model.name()
+            );
+            assert!(
+                imbalance.abs() < 1e-3 * scale,
+                "{}: imbalance {imbalance:e} of {scale:e}",
+                model.name()
+            );
+            match model {
+                crate::scenario::ContactModel::Dmt | crate::scenario::ContactModel::Hertz => {
+                    assert_eq!(sample, 0.0)
+                }
+                _ => assert!(sample > 1e-3 * scale, "{}: {sample:e}", model.name()),
+            }
+        }
+    }
+
+    /// (supplied - stored - dissipated, the largest of the three, booked in the sample) over
+    /// 300 us in and back out at 20 um/s, 5 ns steps.
+    fn balance(s: &Scenario) -> (f64, f64, f64) {
         let dt = 5e-9;
-        let mut sl = with(&s, fine_everywhere(dt, dt));
+        let mut sl = with(s, fine_everywhere(dt, dt));
         let u0 = 9.6e-9;
         sl.settle(u0);
         let e0 = sl.stored_energy();
@@ -638,12 +684,9 @@ mod tests {
             contact_seen |= sl.separation() <= 0.1e-9;
         }
         assert!(contact_seen);
+        let sample = sl.sample_dissipated_j();
         let stored = sl.stored_energy() - e0;
         let scale = supplied.abs().max(dissipated).max(stored.abs());
-        let imbalance = supplied - stored - dissipated;
-        assert!(
-            imbalance.abs() < 1e-3 * scale,
-            "imbalance {imbalance:e} of {scale:e}"
-        );
+        (supplied - stored - dissipated - sample, scale, sample)
     }
 }
