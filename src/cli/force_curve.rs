@@ -2,13 +2,16 @@
 
 use super::{Failure, ScenarioArgs, failed};
 use anyhow::Context;
-use nanotele_lab::experiment::force_curve::{force_curve, write};
+use nanotele_core::physics::tip_sample::ContactRegime;
+use nanotele_lab::experiment::force_curve::{all_models, force_curve, write};
+use nanotele_lab::figure::render;
+use nanotele_lab::report::run_figures::force_curve_models;
 use std::path::PathBuf;
 
 /// Quasi-static force-distance curve of the tip (Fig. 3), approach and retract.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Example:\n  nanotele force-curve --set tip_sample.youngs_modulus_pa=1e9 --out out/force-curve\n\nWrites DIR/force_curve.csv and DIR/force_curve.json."
+    after_help = "Example:\n  nanotele force-curve --set tip_sample.youngs_modulus_pa=1e9 --out out/force-curve\n\nWrites DIR/force_curve.csv (the scenario's tip_sample.model), DIR/force_curve_models.csv and DIR/force_curve_models.png/.svg (every model on the same sample), and DIR/force_curve.json (landmarks, Tabor's parameter, the regime note)."
 )]
 pub struct Args {
     #[command(flatten)]
@@ -24,9 +27,32 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     let s = a.scenario.load()?;
     let curve = force_curve(&s, a.points as usize);
-    write(&a.out, &curve, &s)
+    let models = all_models(&s, a.points as usize);
+    let regime = ContactRegime::of(&s.tip_sample);
+    write(&a.out, &curve, &models, &s)
         .context("writing outputs")
         .map_err(failed)?;
-    println!("{curve} -> {}", a.out.display());
+    let caption = format!(
+        "E = {} GPa, Tabor mu = {:.2} (DMT for mu < 0.1, JKR for mu > 5); quasi-static, the viscoelastic sample at the loop's slave speed; F_e > 0 is repulsive",
+        s.tip_sample.youngs_modulus_pa / 1e9,
+        regime.tabor_parameter
+    );
+    let fig = force_curve_models(
+        "force_curve_models",
+        "Force curves of every contact model on one sample",
+        &models,
+        &caption,
+    );
+    render(&fig, &a.out)
+        .context("writing the figure")
+        .map_err(failed)?;
+    println!(
+        "{curve}, Tabor mu = {:.3} -> {}",
+        regime.tabor_parameter,
+        a.out.display()
+    );
+    if let Some(note) = regime.regime_note {
+        eprintln!("{note}");
+    }
     Ok(())
 }

@@ -39,6 +39,11 @@ pub fn run(a: Args) -> Result<(), Failure> {
         .context("writing outputs")
         .map_err(failed)?;
     println!("{} -> {}", run.summary, a.out.display());
+    if s.environment.kind == nanotele_core::scenario::EnvironmentKind::Afm {
+        if let Some(note) = nanotele_core::physics::tip_sample::regime_note(&s.tip_sample) {
+            eprintln!("{note}");
+        }
+    }
     if let Some(f) = &run.summary.failure {
         return Err(failed(anyhow::anyhow!(
             "{f} (outputs up to there written, marked incomplete)"

@@ -1,6 +1,7 @@
 //! Benchmarks of the sampled loop (issue: foundation). Run: `cargo bench --bench loop`.
 //!
-//! - one 1 ms sample of the slave side in free motion (far field) and in contact;
+//! - one 1 ms sample of the slave side in free motion (far field) and in contact, and in
+//!   contact with each force law of `tip_sample.model`;
 //! - the whole default 3 s run (3000 samples) on E = 10 GPa.
 
 use nanotele_core::environment::{Environment, afm::AfmEnvironment};
@@ -33,6 +34,28 @@ fn slave_sample_in_contact(bencher: divan::Bencher) {
         env.step(x, 0.0).unwrap();
     }
     assert!(env.penetration() > 1.5e-9);
+    let u = s.scaling.position * x_target;
+    bencher.bench_local(|| env.slave.advance(divan::black_box(u)).unwrap());
+}
+
+/// One contact sample of the slave side with each force law (`tip_sample.model`), pressed
+/// about 2 nm into the 10 GPa sample as above; DMT is measured in the same run for the
+/// comparison (issue: each law within 2x DMT's cost).
+#[divan::bench(args = ["dmt", "hertz", "jkr", "maugis-dugdale", "viscoelastic"])]
+fn slave_sample_in_contact_by_model(bencher: divan::Bencher, model: &str) {
+    use nanotele_core::scenario::ContactModel;
+    let mut s = Scenario::default();
+    s.tip_sample.model = ContactModel::ALL
+        .into_iter()
+        .find(|m| m.name() == model)
+        .expect("a model name");
+    let mut env = AfmEnvironment::new(&s);
+    let x_target = 0.029;
+    for k in 0..2000 {
+        let x = x_target * (k as f64 / 1500.0).min(1.0);
+        env.step(x, 0.0).unwrap();
+    }
+    assert!(env.penetration() > 1.5e-9, "{model}: {}", env.penetration());
     let u = s.scaling.position * x_target;
     bencher.bench_local(|| env.slave.advance(divan::black_box(u)).unwrap());
 }

@@ -2,6 +2,7 @@
 //! temporary name in the same folder and rename), the run's files, and model files.
 
 use nanotele_core::environment::force_modification::ForceModification;
+use nanotele_core::physics::tip_sample::ContactRegime;
 use nanotele_core::scenario::Scenario;
 use nanotele_core::sim::{Run, Summary};
 use nanotele_core::surrogate::model_file::ModelFile;
@@ -90,6 +91,8 @@ pub struct RunSummaryFile<'a> {
     pub summary: &'a Summary,
     /// Force modification gains derived from the scenario (eq. 6-7).
     pub force_modification: ForceModification,
+    /// The contact law, Tabor's parameter and the regime note.
+    pub contact: ContactRegime,
     /// The resolved scenario (every parameter).
     pub scenario: &'a Scenario,
 }
@@ -107,6 +110,7 @@ pub fn write_run(dir: &Path, run: &Run, scenario: &Scenario) -> Result<(), Outpu
             version: env!("CARGO_PKG_VERSION"),
             summary: &run.summary,
             force_modification: ForceModification::new(scenario),
+            contact: ContactRegime::of(&scenario.tip_sample),
             scenario,
         },
     )

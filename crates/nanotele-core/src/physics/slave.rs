@@ -399,7 +399,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         let a0 = self.law.contact_separation();
         let z0 = self.state;
         let h0 = self.separation_of(&z0);
-        let g_local = self.law.gradient(h0);
+        let (f_h0, g_local) = self.law.force_and_gradient(h0);
         let formed = self.meniscus.formed;
         // The cantilever's ringing about its local equilibrium (amplitude of the linearised
         // tip mode): a coarse step is only taken when that excursion cannot reach the contact
@@ -408,7 +408,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         let kc = self.cantilever.stiffness;
         let k_eff = kc - g_local;
         let excursion = if k_eff > 0.0 {
-            let dxi = (kc * z0[2] + self.law.force(h0) + self.meniscus.force()) / k_eff;
+            let dxi = (kc * z0[2] + f_h0 + self.meniscus.force()) / k_eff;
             (dxi * dxi + z0[3] * z0[3] * self.cantilever.mass / k_eff).sqrt()
         } else {
             f64::INFINITY
@@ -424,11 +424,13 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             let fm = self.meniscus.force();
             let q = |h: f64| self.law.force(h) + fm + g * (self.gap - h);
             let sep = |z: &Vector4<f64>| self.gap - z[0] - z[2];
-            let z1 = Etd2::new(d, u).step(&z0, q(h0), |p| q(sep(p)));
+            let q0 = f_h0 + fm + g * (self.gap - h0);
+            let z1 = Etd2::new(d, u).step(&z0, q0, |p| q(sep(p)));
             let h1 = sep(&z1);
+            let (f_h1, g_h1) = self.law.force_and_gradient(h1);
             let smooth = (h0 <= a0) == (h1 <= a0)
                 && !(h1 > a0 && h1 - a0 < self.settings.fine_zone)
-                && (self.law.gradient(h1) - g_local).abs() <= self.settings.stiffness_tolerance
+                && (g_h1 - g_local).abs() <= self.settings.stiffness_tolerance
                 && !self.law.event_at(h1);
             let mut m = self.meniscus;
             if m.enabled() {
@@ -438,7 +440,13 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
                 self.state = z1;
                 self.meniscus = m;
                 self.law.update(h1, self.coarse_dt);
-                let f = self.law.force(h1) + m.force();
+                // no event in a smooth step: only a law with a memory changed its force
+                let f_law = if self.law.has_memory() {
+                    self.law.force(h1)
+                } else {
+                    f_h1
+                };
+                let f = f_law + m.force();
                 r.tip_force = f;
                 r.min_tip_force = r.min_tip_force.min(f);
                 r.max_tip_force = r.max_tip_force.max(f);

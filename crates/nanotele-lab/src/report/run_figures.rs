@@ -151,3 +151,28 @@ pub fn force_curve(name: &str, title: &str, curves: &[(&str, &ForceCurve)]) -> F
         caption: "Quasi-static, the base moving toward the sample (x_s > 0) and back; F_e > 0 is repulsive. On approach the tip jumps to contact where the van der Waals gradient reaches k_c (h = 0.255 nm); on retraction it holds on until h = a0 with the adhesion force -H R / (6 a0^2) = -33.3 nN.".into(),
     }
 }
+
+/// Every force law's quasi-static curve on one sample: tip force [nN] against the cantilever
+/// base position [nm], one line per model, approach then retraction (jumps drawn straight).
+pub fn force_curve_models(name: &str, title: &str, curves: &[ForceCurve], caption: &str) -> Figure {
+    Figure {
+        name: name.into(),
+        title: title.into(),
+        x_label: "cantilever base (stage) position x_s [nm]".into(),
+        y_label: "tip force F_e [nN]".into(),
+        series: curves
+            .iter()
+            .map(|c| Series {
+                label: c.model.to_string(),
+                points: c
+                    .points
+                    .iter()
+                    .filter(|p| p.tip_surface_distance_m > -3e-9)
+                    .map(|p| (p.base_position_m * 1e9, p.tip_force_n * 1e9))
+                    .collect(),
+            })
+            .collect(),
+        spans: vec![],
+        caption: caption.into(),
+    }
+}

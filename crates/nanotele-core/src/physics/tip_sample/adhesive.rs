@@ -344,6 +344,16 @@ impl Branch {
         (u, i, s - i as f64)
     }
 
+    /// P and dP/dDelta at Delta >= Delta_s [-] from one look-up.
+    #[inline]
+    pub fn force_and_slope(&self, delta: f64) -> (f64, f64) {
+        let (u, i, t) = self.cell(delta);
+        let c = &self.coef[i];
+        let p = c[0] + t * (c[1] + t * (c[2] + t * c[3]));
+        let dp_du = (c[1] + t * (2.0 * c[2] + 3.0 * t * c[3])) * self.inv_du;
+        (p, dp_du / (2.0 * u.max(1e-3 * self.du)))
+    }
+
     /// P at Delta >= Delta_s [-].
     #[inline]
     pub fn force(&self, delta: f64) -> f64 {
@@ -387,6 +397,11 @@ pub struct Adhesive {
     branch: Arc<Branch>,
     /// Dugdale range h_0 [m] (0 for JKR: no force out of contact).
     dugdale_range_m: f64,
+    /// delta_0 and delta_s [m] (the branch's ends, kept here for the hot path).
+    form_m: f64,
+    break_m: f64,
+    /// 1 / the indentation unit [1/m].
+    inv_indentation: f64,
     /// Whether the tip is in contact (on the branch).
     contact: bool,
     dissipated: f64,
@@ -417,6 +432,9 @@ impl Adhesive {
         Self {
             a0,
             units,
+            form_m: branch.zero_radius * units.indentation_m,
+            break_m: branch.start * units.indentation_m,
+            inv_indentation: 1.0 / units.indentation_m,
             branch: Arc::new(branch),
             dugdale_range_m,
             contact: false,
@@ -441,7 +459,7 @@ impl Adhesive {
 
     /// Indentation delta_s = a0 - h [m] below which the contact breaks (negative).
     pub fn break_indentation(&self) -> f64 {
-        self.branch.start * self.units.indentation_m
+        self.break_m
     }
 
     /// Whether the tip is in contact.
@@ -458,17 +476,18 @@ impl Adhesive {
     /// end of the curve (0 for JKR, slightly negative for MD, where the Dugdale zone has
     /// already pulled the surfaces together).
     pub fn form_indentation(&self) -> f64 {
-        self.branch.zero_radius * self.units.indentation_m
+        self.form_m
     }
 
     #[inline]
     fn on_branch(&self, h: f64) -> bool {
         let delta = self.a0 - h;
-        if self.contact {
-            delta >= self.break_indentation()
-        } else {
-            delta >= self.form_indentation()
-        }
+        delta
+            >= if self.contact {
+                self.break_m
+            } else {
+                self.form_m
+            }
     }
 
     /// Potential on the branch at indentation `delta` [J].
@@ -507,7 +526,7 @@ impl TipSampleForce for Adhesive {
     #[inline]
     fn force(&self, h: f64) -> f64 {
         if self.on_branch(h) {
-            self.units.force_n * self.branch.force((self.a0 - h) / self.units.indentation_m)
+            self.units.force_n * self.branch.force((self.a0 - h) * self.inv_indentation)
         } else {
             let g = h - self.a0;
             let h0 = self.dugdale_range_m;
@@ -523,11 +542,26 @@ impl TipSampleForce for Adhesive {
     fn gradient(&self, h: f64) -> f64 {
         if self.on_branch(h) {
             let u = self.units;
-            -u.force_n / u.indentation_m * self.branch.slope((self.a0 - h) / u.indentation_m)
+            -u.force_n
+                * self.inv_indentation
+                * self.branch.slope((self.a0 - h) * self.inv_indentation)
         } else if h - self.a0 < self.dugdale_range_m {
             2.0 * self.units.force_n / self.dugdale_range_m
         } else {
             0.0
+        }
+    }
+
+    #[inline]
+    fn force_and_gradient(&self, h: f64) -> (f64, f64) {
+        if self.on_branch(h) {
+            let u = self.units;
+            let (p, slope) = self
+                .branch
+                .force_and_slope((self.a0 - h) * self.inv_indentation);
+            (u.force_n * p, -u.force_n * self.inv_indentation * slope)
+        } else {
+            (self.force(h), self.gradient(h))
         }
     }
 

@@ -34,6 +34,17 @@ pub trait TipSampleForce {
     fn potential(&self, h: f64) -> f64;
     /// Separation at which contact begins (out of contact) or ends (in contact) [m].
     fn contact_separation(&self) -> f64;
+    /// Force and gradient together (one table look-up for the tabulated laws).
+    #[inline]
+    fn force_and_gradient(&self, h: f64) -> (f64, f64) {
+        (self.force(h), self.gradient(h))
+    }
+    /// Whether the force at a given h changes with time between events (a sample with a
+    /// memory, such as the viscoelastic one).
+    #[inline]
+    fn has_memory(&self) -> bool {
+        false
+    }
     /// Whether reaching `h` would change the law's contact state (an event the slave side
     /// resolves with fine sub-steps).
     #[inline]
@@ -73,6 +84,37 @@ pub fn tabor_parameter(p: &TipSampleParams) -> f64 {
 /// Maugis' transition parameter lambda = `maugis_lambda_per_tabor` mu [-].
 pub fn maugis_lambda(p: &TipSampleParams) -> f64 {
     p.maugis_lambda_per_tabor * tabor_parameter(p)
+}
+
+/// Which contact law applies to a sample, as written to `summary.json` and `force_curve.json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ContactRegime {
+    /// The chosen law (`tip_sample.model`).
+    pub model: &'static str,
+    /// Tabor's parameter mu = (R w^2 / (E*^2 a0^3))^(1/3) [-].
+    pub tabor_parameter: f64,
+    /// Work of adhesion w = H / (12 pi a0^2) [J/m^2].
+    pub work_of_adhesion_j_per_m2: f64,
+    /// Reduced modulus E* = E / (1 - nu^2) [Pa].
+    pub reduced_modulus_pa: f64,
+    /// Maugis' lambda = `maugis_lambda_per_tabor` mu [-] (used by maugis-dugdale).
+    pub maugis_lambda: f64,
+    /// One line when the chosen law is outside its regime, else null.
+    pub regime_note: Option<String>,
+}
+
+impl ContactRegime {
+    /// From the scenario's tip-sample section.
+    pub fn of(p: &TipSampleParams) -> Self {
+        Self {
+            model: p.model.name(),
+            tabor_parameter: tabor_parameter(p),
+            work_of_adhesion_j_per_m2: work_of_adhesion(p),
+            reduced_modulus_pa: reduced_modulus(p),
+            maugis_lambda: maugis_lambda(p),
+            regime_note: regime_note(p),
+        }
+    }
 }
 
 /// Tabor's mu below which DMT applies.
@@ -305,6 +347,14 @@ impl TipSampleForce for ContactLaw {
     #[inline]
     fn contact_separation(&self) -> f64 {
         each_law!(self, l => l.contact_separation())
+    }
+    #[inline]
+    fn force_and_gradient(&self, h: f64) -> (f64, f64) {
+        each_law!(self, l => l.force_and_gradient(h))
+    }
+    #[inline]
+    fn has_memory(&self) -> bool {
+        each_law!(self, l => l.has_memory())
     }
     #[inline]
     fn event_at(&self, h: f64) -> bool {

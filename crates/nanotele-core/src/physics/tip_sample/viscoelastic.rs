@@ -118,6 +118,11 @@ impl TipSampleForce for Viscoelastic {
     }
 
     #[inline]
+    fn has_memory(&self) -> bool {
+        true
+    }
+
+    #[inline]
     fn update(&mut self, h: f64, dt: f64) {
         let chi = self.chi(h);
         let d = self.a0 - h;
