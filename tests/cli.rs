@@ -359,3 +359,103 @@ fn environments_and_damping_modes() {
     ]);
     assert_bad_input_writes_nothing(&o, &["increase"], &bad);
 }
+
+#[test]
+fn contact_models_bad_input_and_regime() {
+    let dir = tmp("contact");
+    let out = dir.join("out");
+    let outs = out.to_str().unwrap();
+    // bad input: one line, exit 2, nothing written
+    let sets: &[(&str, &[&str])] = &[
+        ("tip_sample.model=plastic", &["tip_sample.model", "plastic"]),
+        (
+            "tip_sample.maugis_lambda_per_tabor=50",
+            &["tip_sample.maugis_lambda_per_tabor", "50", "[0.1, 10]"],
+        ),
+        (
+            "tip_sample.maugis_lambda_per_tabor=0",
+            &["tip_sample.maugis_lambda_per_tabor", "0"],
+        ),
+        (
+            "tip_sample.viscoelastic_relaxation_time_s=0",
+            &["tip_sample.viscoelastic_relaxation_time_s", "0"],
+        ),
+        (
+            "tip_sample.viscoelastic_relaxation_time_s=-1",
+            &["tip_sample.viscoelastic_relaxation_time_s", "-1"],
+        ),
+        (
+            "tip_sample.viscoelastic_modulus_ratio=0.5",
+            &["tip_sample.viscoelastic_modulus_ratio", "0.5"],
+        ),
+    ];
+    for (set, needles) in sets {
+        for cmd in ["run", "force-curve"] {
+            let o = nanotele(&[cmd, "--set", set, "--out", outs]);
+            assert_bad_input_writes_nothing(&o, needles, &out);
+        }
+    }
+    let f = dir.join("bad-model.toml");
+    std::fs::write(&f, "[tip_sample]\nmodel = \"jkr2\"\n").unwrap();
+    let o = nanotele(&["run", f.to_str().unwrap(), "--out", outs]);
+    assert_bad_input_writes_nothing(&o, &["model", "jkr2"], &out);
+
+    // the paper's DMT on 10 GPa: Tabor mu = 2.35 in summary.json and a one-line note
+    let o = nanotele(&["run", "--out", outs]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let note = stderr(&o);
+    assert_eq!(note.lines().count(), 1, "{note}");
+    assert!(
+        note.contains("mu = 2.349") && note.contains("dmt"),
+        "{note}"
+    );
+    let summary = json(&out.join("summary.json"));
+    let mu = summary["contact"]["tabor_parameter"].as_f64().unwrap();
+    assert!((mu - 2.349).abs() < 2e-3, "{mu}");
+    assert_eq!(summary["contact"]["model"], "dmt");
+
+    // JKR on the 1 GPa sample: in its regime (mu = 10.9), no note
+    let jkr = dir.join("jkr");
+    let o = nanotele(&[
+        "run",
+        "scenarios/paper-1gpa.toml",
+        "--set",
+        "tip_sample.model=jkr",
+        "--out",
+        jkr.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stderr.is_empty(), "{}", stderr(&o));
+    let summary = json(&jkr.join("summary.json"));
+    let mu = summary["contact"]["tabor_parameter"].as_f64().unwrap();
+    assert!((mu - 10.90).abs() < 0.01, "{mu}");
+    assert!(summary["contact"]["regime_note"].is_null());
+
+    // force-curve: every model, one figure, Tabor in the JSON
+    let fc = dir.join("fc");
+    let o = nanotele(&[
+        "force-curve",
+        "--points",
+        "300",
+        "--out",
+        fc.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(text.contains("Tabor mu = 2.349"), "{text}");
+    for file in [
+        "force_curve.csv",
+        "force_curve_models.csv",
+        "force_curve_models.png",
+        "force_curve_models.svg",
+    ] {
+        assert!(fc.join(file).exists(), "{file}");
+    }
+    let models = std::fs::read_to_string(fc.join("force_curve_models.csv")).unwrap();
+    for m in ["dmt,", "hertz,", "jkr,", "maugis-dugdale,", "viscoelastic,"] {
+        assert!(models.lines().any(|l| l.starts_with(m)), "{m}");
+    }
+    let fj = json(&fc.join("force_curve.json"));
+    assert!((fj["contact"]["tabor_parameter"].as_f64().unwrap() - 2.349).abs() < 2e-3);
+    assert_eq!(fj["models"].as_array().unwrap().len(), 5);
+}

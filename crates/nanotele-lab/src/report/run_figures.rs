@@ -167,7 +167,6 @@ pub fn force_curve_models(name: &str, title: &str, curves: &[ForceCurve], captio
                 points: c
                     .points
                     .iter()
-                    .filter(|p| p.tip_surface_distance_m > -3e-9)
                     .map(|p| (p.base_position_m * 1e9, p.tip_force_n * 1e9))
                     .collect(),
             })
