@@ -355,30 +355,27 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         };
         let mut done = false;
         if h0 - a0 > self.settings.far_field && !self.meniscus.formed {
-            let saved = self.state;
-            let saved_law = self.law.clone();
-            Self::etd2(
-                &self.whole,
-                1,
-                self.settings.period,
-                &mut self.state,
-                u,
-                &mut self.law,
-                &mut self.meniscus,
-                self.gap,
-                &mut r,
-            );
-            if self.separation() - a0 > self.settings.far_field {
+            // one ETD2 step for the whole sample, kept if it ends in the far field too (the
+            // law's state is only advanced then)
+            let gap = self.gap;
+            let fm = self.meniscus.force();
+            let law = &self.law;
+            let z1 = Etd2::new(&self.whole, u).step(&self.state, law.force(h0) + fm, |p| {
+                law.force(gap - p[0] - p[2]) + fm
+            });
+            let h1 = gap - z1[0] - z1[2];
+            if self.meniscus.enabled() {
+                self.meniscus.update(h1);
+            }
+            if h1 - a0 > self.settings.far_field {
+                self.state = z1;
+                self.law.update(h1, self.settings.period);
+                let f = self.law.force(h1) + self.meniscus.force();
+                r.min_tip_force = r.min_tip_force.min(f);
+                r.max_tip_force = r.max_tip_force.max(f);
+                r.tip_force = f;
+                r.substeps += 1;
                 done = true;
-            } else {
-                self.state = saved;
-                self.law = saved_law;
-                r = SampleReport {
-                    tip_force: f_start,
-                    min_tip_force: f_start,
-                    max_tip_force: f_start,
-                    ..SampleReport::default()
-                };
             }
         }
         if !done {
