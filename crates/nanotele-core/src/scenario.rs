@@ -1181,8 +1181,8 @@ mod tests {
             }
         }
         assert!(failures.is_empty(), "{}", failures.join("\n"));
-        // 73 floats (3 values each), 2 integers and 1 list (2 values each).
-        assert_eq!(checked, 73 * 3 + 2 * 2 + 2);
+        // 76 floats (3 values each), 2 integers and 1 list (2 values each).
+        assert_eq!(checked, 76 * 3 + 2 * 2 + 2);
     }
 
     #[test]

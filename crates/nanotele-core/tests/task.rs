@@ -153,3 +153,56 @@ fn scenario_files_are_the_documented_defaults() {
     expected.tip_sample.youngs_modulus_pa = 1e9;
     assert_eq!(one, expected);
 }
+
+/// The default task with every contact law on both paper samples: the run completes and is
+/// stable, the operator reaches the target depth, the tip comes off again; the adhesive laws'
+/// most attractive force lies between their fixed-load pull-off and zero, the non-adhesive
+/// laws never attract.
+#[test]
+fn every_contact_law_runs_the_task_on_both_samples() {
+    use nanotele_core::physics::tip_sample::work_of_adhesion;
+    use nanotele_core::scenario::ContactModel;
+    for e in [10e9, 1e9] {
+        for model in ContactModel::ALL {
+            let mut s = scenario(e);
+            s.tip_sample.model = model;
+            // a second more than the default: the stiffer-loading samples pull off after 3 s
+            s.task.duration_s = 4.0;
+            let sm = run_indentation(&s).summary;
+            let name = model.name();
+            eprintln!(
+                "E {e:e} {name}: penetration {:.3} nm, tip force {:.2} .. {:.2} nN, contact {:?} .. {:?}, stable {}",
+                sm.max_penetration_m * 1e9,
+                sm.min_tip_force_n * 1e9,
+                sm.max_tip_force_n * 1e9,
+                sm.first_contact_s,
+                sm.last_pull_off_s,
+                sm.stable
+            );
+            assert!(sm.complete && sm.stable, "{name} on {e:e}");
+            assert!(
+                sm.max_penetration_m > 2.0e-9,
+                "{name}: {}",
+                sm.max_penetration_m
+            );
+            assert!(sm.last_pull_off_s.is_some(), "{name}: no pull-off");
+            let pwr = std::f64::consts::PI * work_of_adhesion(&s.tip_sample) * 20e-9;
+            match model {
+                ContactModel::Hertz | ContactModel::Viscoelastic => {
+                    assert!(
+                        sm.min_tip_force_n > -1e-15,
+                        "{name}: {}",
+                        sm.min_tip_force_n
+                    )
+                }
+                ContactModel::Dmt => assert!(sm.min_tip_force_n > -2.0 * pwr * 1.001),
+                ContactModel::Jkr | ContactModel::MaugisDugdale => assert!(
+                    sm.min_tip_force_n > -1.5 * pwr * 1.01 - 0.05 * pwr
+                        && sm.min_tip_force_n < -0.5 * pwr,
+                    "{name}: {}",
+                    sm.min_tip_force_n / pwr
+                ),
+            }
+        }
+    }
+}
