@@ -1210,8 +1210,8 @@ mod tests {
             }
         }
         assert!(failures.is_empty(), "{}", failures.join("\n"));
-        // 76 floats (3 values each), 2 integers and 1 list (2 values each).
-        assert_eq!(checked, 76 * 3 + 2 * 2 + 2);
+        // 81 floats (3 values each), 3 integers and 1 list (2 values each).
+        assert_eq!(checked, 81 * 3 + 3 * 2 + 2);
     }
 
     #[test]
