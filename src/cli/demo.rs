@@ -22,6 +22,9 @@ pub struct Args {
     /// Seed of the design of experiments and of the training.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Also run the AFM stability study (192 points, about a minute).
+    #[arg(long)]
+    studies: bool,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
@@ -30,6 +33,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let opts = DemoOptions {
         quick: a.quick,
         seed: a.seed,
+        studies: a.studies,
     };
     let summary = run_demo(&s, &a.out, opts, |step| {
         eprintln!("[{:5.1} s] {step}", start.elapsed().as_secs_f64());

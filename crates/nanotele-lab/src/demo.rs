@@ -22,7 +22,7 @@ use crate::figure::{Figure, render};
 use crate::output::{OutputError, write_csv, write_json};
 use crate::report::html::{
     CaseRow, DemoPage, EnvironmentSection, FigureRef, MarginSection, MaterialSection, NetworkRow,
-    write_page,
+    StudySection, write_page,
 };
 use crate::report::run_figures;
 use nanotele_core::control::damping::DampingMode;
@@ -78,6 +78,9 @@ pub enum DemoError {
     /// Writing outputs failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// A stability study failed.
+    #[error(transparent)]
+    Sweep(#[from] crate::sweep::SweepError),
 }
 
 /// Options of the demo.
@@ -87,6 +90,9 @@ pub struct DemoOptions {
     pub quick: bool,
     /// Seed of the design of experiments and of the training.
     pub seed: u64,
+    /// Also run the AFM stability study (`studies/afm`, 192 points, about a minute); the
+    /// Z-width study of the sampled wall (4800 points, about a second) always runs.
+    pub studies: bool,
 }
 
 impl DemoOptions {
@@ -787,7 +793,58 @@ pub fn run_demo(
         });
     }
 
-    // 6. summary and report
+    // 6. the stability maps of the built-in studies
+    let mut studies = Vec::new();
+    let names: &[&str] = if opts.studies {
+        &["zwidth", "afm"]
+    } else {
+        &["zwidth"]
+    };
+    for name in names {
+        progress(&format!("the {name} stability study"));
+        let (spec, info) = crate::sweep::studies::load(name)
+            .map_err(|e| DemoError::Sweep(crate::sweep::SweepError::Spec(e)))?;
+        let prepared = crate::sweep::prepare(spec)?;
+        let dir = dirs.out.join("studies").join(name);
+        let never = std::sync::atomic::AtomicBool::new(false);
+        let r = crate::sweep::run(&prepared, &dir, None, &never, &|_, _| {})?;
+        let maps = crate::sweep::plot::plot_sweep(
+            &dir,
+            info.plot_x.as_deref(),
+            info.plot_y.as_deref(),
+            &info.description,
+        )?;
+        let mut figures = Vec::new();
+        for m in maps
+            .iter()
+            .filter(|m| m.png.to_string_lossy().contains("_verdict"))
+        {
+            let mut f = FigureRef::load(
+                &format!("{name}: {}", m.title),
+                "Green stable, red unstable, grey undetermined (docs/model.md, \"The stability verdict\"); black: where Miller's margin delta + b* - alpha changes sign; blue line (wall): b = K T / 2 - B.",
+                &m.png,
+                &m.svg,
+            )?;
+            f.svg = format!("studies/{name}/maps/{}", f.svg);
+            figures.push(f);
+        }
+        studies.push(StudySection {
+            name: name.to_string(),
+            description: info.description.clone(),
+            command: format!("nanotele sweep --study {name} --out DIR --plot"),
+            counts: format!(
+                "{} points: {} stable, {} unstable, {} undetermined ({:.1} s)",
+                r.counts.points,
+                r.counts.stable,
+                r.counts.unstable,
+                r.counts.undetermined,
+                r.wall_time_s
+            ),
+            figures,
+        });
+    }
+
+    // 7. summary and report
     let summary = DemoSummary {
         version: env!("CARGO_PKG_VERSION").into(),
         quick: opts.quick,
@@ -806,6 +863,8 @@ pub fn run_demo(
         environment,
         materials,
         margin_gone,
+        studies,
+        with_afm_study: opts.studies,
     };
     write_page(&dirs.out.join("report.html"), &page)?;
     Ok(summary)

@@ -159,6 +159,25 @@ pub struct DemoPage {
     pub materials: Vec<MaterialSection>,
     /// The margin-gone setting, when it ran.
     pub margin_gone: Option<MarginSection>,
+    /// The stability studies that ran.
+    pub studies: Vec<StudySection>,
+    /// Whether the AFM study ran (`demo --studies`).
+    pub with_afm_study: bool,
+}
+
+/// A stability study in the demo's page.
+#[derive(Debug, Clone)]
+pub struct StudySection {
+    /// Study name.
+    pub name: String,
+    /// What it maps.
+    pub description: String,
+    /// The command that runs it alone.
+    pub command: String,
+    /// Counts per verdict, formatted.
+    pub counts: String,
+    /// Its verdict maps.
+    pub figures: Vec<FigureRef>,
 }
 
 /// Render the page to `path` atomically.
