@@ -39,6 +39,11 @@ pub fn run(a: Args) -> Result<(), Failure> {
         Ok(nanotele_lab::output::write_run(dir, &run, &s)?)
     })?;
     println!("{} -> {}", run.summary, a.out.display());
+    if s.environment.kind == nanotele_core::scenario::EnvironmentKind::Afm {
+        if let Some(note) = nanotele_core::physics::tip_sample::regime_note(&s.tip_sample) {
+            eprintln!("{note}");
+        }
+    }
     if super::stopped() {
         return Err(interrupted(format!(
             "{} samples written to {}, \"complete\": {}",

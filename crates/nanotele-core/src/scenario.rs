@@ -152,10 +152,54 @@ section! {
     }
 }
 
+/// Which tip-sample force law the slave side uses (`physics::tip_sample`, docs/model.md
+/// "Contact mechanics").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum ContactModel {
+    /// DMT with van der Waals attraction, eq. 2 of the paper (default).
+    Dmt,
+    /// Hertz: elastic sphere on a half-space, no adhesion.
+    Hertz,
+    /// Johnson-Kendall-Roberts: adhesion inside the contact, with its hysteresis.
+    Jkr,
+    /// Maugis-Dugdale: the DMT-JKR transition, lambda = `maugis_lambda_per_tabor` mu.
+    MaugisDugdale,
+    /// Hertzian contact on a standard linear solid (Lee-Radok / Ting), no adhesion.
+    Viscoelastic,
+}
+
+impl ContactModel {
+    /// Every model, in the order of the figures.
+    pub const ALL: [ContactModel; 5] = [
+        ContactModel::Dmt,
+        ContactModel::Hertz,
+        ContactModel::Jkr,
+        ContactModel::MaugisDugdale,
+        ContactModel::Viscoelastic,
+    ];
+
+    /// The model's name as written in a scenario.
+    pub fn name(self) -> &'static str {
+        match self {
+            ContactModel::Dmt => "dmt",
+            ContactModel::Hertz => "hertz",
+            ContactModel::Jkr => "jkr",
+            ContactModel::MaugisDugdale => "maugis-dugdale",
+            ContactModel::Viscoelastic => "viscoelastic",
+        }
+    }
+}
+
 section! {
-    /// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) and an optional meniscus.
+    /// Tip-sample interaction, eq. 2 (DMT with van der Waals attraction) or another contact
+    /// law (`model`), and an optional meniscus.
     #[derive(Copy)]
     pub struct TipSampleParams |t, _| {
+        /// Force law: dmt | hertz | jkr | maugis-dugdale | viscoelastic. Paper: DMT (eq. 2), the
+        /// default.
+        pub model: ContactModel = ContactModel::Dmt;
         /// Hamaker constant H [J]. Paper, section 5: 1e-19.
         pub hamaker_j: f64 = 1e-19, allowed NonNegative;
         /// Tip radius R [m]. Paper, section 5: 20 nm.
@@ -176,6 +220,19 @@ section! {
         /// meniscus is off.
         pub meniscus_rupture_m: f64 = 2e-9,
             allowed Between(t.intermolecular_distance_m * (1.0 + 1e-9), 1e-6);
+        /// Maugis-Dugdale lambda over Tabor's mu [-]: lambda = this * mu, with mu from H, R,
+        /// a0, E*. Johnson & Greenwood (1997): 1.16, for a Dugdale stress equal to the
+        /// Lennard-Jones maximum stress 1.03 w / z0 (Dugdale range 0.97 a0). Allowed
+        /// [0.1, 10]: a Dugdale range from 0.11 to 11 a0.
+        pub maugis_lambda_per_tabor: f64 = 1.16, allowed Between(0.1, 10.0);
+        /// Viscoelastic sample: instantaneous over relaxed modulus E_0 / E_inf [-] of the
+        /// standard linear solid; `youngs_modulus_pa` is the relaxed modulus E_inf. Our
+        /// default 2 (a polymer above its glass transition; the paper has no viscous sample).
+        pub viscoelastic_modulus_ratio: f64 = 2.0, allowed Between(1.0, 1e3);
+        /// Viscoelastic sample: relaxation time tau [s] of the standard linear solid at
+        /// constant indentation. Our default 0.1 s, the time the default task takes to
+        /// indent (2.5 nm at 15 nm/s), where the rate dependence is largest.
+        pub viscoelastic_relaxation_time_s: f64 = 0.1, allowed Between(1e-9, 1e3);
     }
 }
 
@@ -492,13 +549,42 @@ section! {
     /// The documented stability criterion of a run (see docs/model.md).
     #[derive(Copy)]
     pub struct StabilityParams {
-        /// Largest net energy the environment may put out [J]. Our default 0.05 J, about ten
-        /// times the work the operator does on the sample in the default task.
+        /// Largest net energy the environment may put out [J]; more is a verdict of
+        /// `unstable`. Our default 0.05 J, about ten times the work the operator does on the
+        /// sample in the default task (a study of large oscillations raises it).
         pub energy_bound_j: f64 = 0.05, allowed Positive;
-        /// RMS of the device velocity about its 20 ms moving average, in the last 100 ms window
-        /// of the run, above which an oscillation that has not decayed to half its early size
-        /// counts as sustained [m/s]. Our default 2 mm/s.
-        pub oscillation_threshold_m_per_s: f64 = 2e-3, allowed Positive;
+        /// Envelope of the detrended device velocity below which an oscillation no longer
+        /// matters [m/s]: a record whose last envelope window is under it is `stable` (the
+        /// oscillation has died down). Our default 5 mm/s: under 30 um of motion at the device
+        /// above 25 Hz, and above the 3 mm/s that the pull-off at the end of the default task
+        /// leaves in the last window.
+        pub oscillation_threshold_m_per_s: f64 = 5e-3, allowed Positive;
+        /// Length of the centred moving average subtracted from the device velocity to remove
+        /// the operator's own motion (the hand's 4 Hz response to the task) [s]. Our default
+        /// 20 ms: it keeps contact oscillations above about 25 Hz at full size and those
+        /// below in proportion, which leaves their growth rate unchanged; 0 subtracts nothing
+        /// (a study of slow oscillations without operator motion, such as the Z-width map).
+        pub detrend_window_s: f64 = 0.02, allowed Between(0.0, 10.0);
+        /// Length of the windows whose largest |detrended velocity| is the envelope [s]. Our
+        /// default 0.2 s: at least one full period of the slowest contact oscillation of the
+        /// Z-width study (5 Hz).
+        pub envelope_window_s: f64 = 0.2, allowed Between(1e-6, 10.0);
+        /// Span of the record after the first contact that the verdict reads [s]: the
+        /// contact oscillation right after it is excited, before a growing one saturates
+        /// against the contact's nonlinearity; a longer record gives the same verdict. Our
+        /// default 1.5 s (the default task is in contact for 2.1 s).
+        pub analysis_s: f64 = 1.5, allowed Between(1e-3, 1e6);
+        /// Fewest envelope windows after the first contact for a verdict other than
+        /// `undetermined` [-]. Our default 5 (1 s with the default windows).
+        pub min_windows: u32 = 5, allowed Integers::new(3, 1_000_000);
+        /// Growth rates within this band around zero are too close to call [1/s]. Our default
+        /// 0.01 1/s: a 2 % change over the 2 s of a short run.
+        pub rate_floor_per_s: f64 = 0.01, allowed Between(0.0, 1e3);
+        /// Growth of the envelope from its first window to its largest that, with the last
+        /// window still at half the largest, is a verdict of `unstable` whatever the fitted
+        /// rate [-] (an oscillation that grew and saturated in a limit cycle; a decaying
+        /// linear oscillation never exceeds its first window). Our default 1.25.
+        pub growth_factor: f64 = 1.25, allowed Between(1.0, 1e6);
     }
 }
 
@@ -1147,8 +1233,8 @@ mod tests {
             }
         }
         assert!(failures.is_empty(), "{}", failures.join("\n"));
-        // 73 floats (3 values each), 2 integers and 1 list (2 values each).
-        assert_eq!(checked, 73 * 3 + 2 * 2 + 2);
+        // 81 floats (3 values each), 3 integers and 1 list (2 values each).
+        assert_eq!(checked, 81 * 3 + 3 * 2 + 2);
     }
 
     #[test]
