@@ -134,7 +134,11 @@ pub fn main() -> ExitCode {
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            let msg = format!("{:#}", f.error).replace('\n', " ");
+            // one line whatever an error quotes from a file
+            let msg: String = format!("{:#}", f.error)
+                .chars()
+                .map(|c| if c.is_control() { ' ' } else { c })
+                .collect();
             eprintln!("error: {msg}");
             ExitCode::from(f.code)
         }

@@ -223,3 +223,12 @@ proptest! {
         }
     }
 }
+
+/// Found by the long run: a key holding a line break (`"m\n"`) made a two-line schema error.
+#[test]
+fn a_key_with_a_line_break_gives_a_one_line_error() {
+    let text = model_text().replacen("\"min\"", "\"m\\n\"", 1);
+    let e = ModelFile::from_json(&text).unwrap_err();
+    one_line(&e);
+    assert!(e.to_string().contains("m\\n"), "{e}");
+}

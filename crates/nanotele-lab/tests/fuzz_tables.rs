@@ -4,7 +4,10 @@
 //! all finite and within 1e100; a curve whose force is finite everywhere).
 //!
 //! 1000 cases per target here (each writes files); a long run sets `PROPTEST_CASES`
-//! (docs/architecture.md, Reliability).
+//! (docs/architecture.md, Reliability). Failures are saved in
+//! `fuzz_tables.proptest-regressions` beside this file and replayed first; the ones found so
+//! far (line breaks of the file echoed in an error) are also plain tests, below and in
+//! `table.rs`.
 
 use nanotele_core::environment::curve::CurveEnvironment;
 use nanotele_core::scenario::Scenario;
@@ -151,4 +154,18 @@ proptest! {
             Err(e) => one_line(&e),
         }
     }
+}
+
+/// Found by the long run: a header cell with a quoted line break made a many-line
+/// missing-column error.
+#[test]
+fn a_header_with_a_line_break_gives_a_one_line_error() {
+    let (csv, meta) = dataset_text();
+    let csv = csv.replacen("velocity_m_per_s", "\"a\nb\rc\"", 1);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("data.csv"), csv).unwrap();
+    std::fs::write(dir.path().join("metadata.json"), meta).unwrap();
+    let e = Dataset::load(dir.path()).unwrap_err();
+    one_line(&e);
+    assert!(e.to_string().contains("velocity_m_per_s"), "{e}");
 }

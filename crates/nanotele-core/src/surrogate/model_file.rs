@@ -298,6 +298,19 @@ impl TrainingMeta {
 /// range; trained networks on normalised data have weights of order 1 to 100.
 pub const MAX_MAGNITUDE: f64 = 1e100;
 
+/// `text` with its control characters escaped (`\n` for a line break).
+fn escape_controls(text: &str) -> String {
+    text.chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
+}
+
 fn within_magnitude(v: f64) -> bool {
     v.is_finite() && v.abs() <= MAX_MAGNITUDE
 }
@@ -503,8 +516,9 @@ impl ModelFile {
         let computed = checksum_of(&value);
         let file: Self =
             serde_path_to_error::deserialize(value).map_err(|e| ModelFileError::Schema {
-                path: e.path().to_string(),
-                message: e.inner().to_string(),
+                // a key of the file may hold a line break: escaped, the error stays one line
+                path: escape_controls(&e.path().to_string()),
+                message: escape_controls(&e.inner().to_string()),
             })?;
         for (c, at) in file
             .inputs

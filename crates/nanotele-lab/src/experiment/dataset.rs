@@ -449,7 +449,7 @@ impl Dataset {
                     return Err(DatasetError::MissingColumn {
                         path: p,
                         column: name.to_string(),
-                        found: header.join(", "),
+                        found: crate::table::shown(&header.join(", ")),
                     });
                 }
             }
