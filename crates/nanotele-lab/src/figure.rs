@@ -191,31 +191,65 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
-/// Render `fig` as `dir/NAME.png` and `dir/NAME.svg`; returns both paths.
-pub fn render(fig: &Figure, dir: &Path) -> Result<(PathBuf, PathBuf), OutputError> {
+/// Something drawn on any plotters backend, so one routine writes it as PNG and SVG.
+pub trait Drawable {
+    /// Draw on `root`.
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>
+    where
+        DB::ErrorType: 'static;
+}
+
+impl Drawable for Figure {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(self, root)
+    }
+}
+
+/// Render `item` as `dir/NAME.png` and `dir/NAME.svg`, each written atomically; returns both
+/// paths.
+pub fn render_drawable(
+    item: &impl Drawable,
+    dir: &Path,
+    name: &str,
+) -> Result<(PathBuf, PathBuf), OutputError> {
     register_font();
-    let png = dir.join(format!("{}.png", fig.name));
-    let svg = dir.join(format!("{}.svg", fig.name));
+    let png = dir.join(format!("{name}.png"));
+    let svg = dir.join(format!("{name}.svg"));
     let enc = |path: &Path, detail: String| OutputError::Encode {
         path: path.display().to_string(),
         detail,
     };
-    let tmp = dir.join(format!(".{}.partial.png", fig.name));
-    draw(fig, BitMapBackend::new(&tmp, SIZE).into_drawing_area()).map_err(|e| enc(&png, e))?;
+    let tmp = dir.join(format!(".{name}.partial.png"));
+    let drawn = item.draw_on(BitMapBackend::new(&tmp, SIZE).into_drawing_area());
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(enc(&png, e));
+    }
     std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
         path: png.display().to_string(),
         source,
     })?;
     let mut text = String::new();
-    draw(
-        fig,
-        SVGBackend::with_string(&mut text, SIZE).into_drawing_area(),
-    )
-    .map_err(|e| enc(&svg, e))?;
+    item.draw_on(SVGBackend::with_string(&mut text, SIZE).into_drawing_area())
+        .map_err(|e| enc(&svg, e))?;
     crate::output::write_atomic(&svg, |w| {
         std::io::Write::write_all(w, text.as_bytes()).map_err(|e| e.to_string())
     })?;
     Ok((png, svg))
+}
+
+/// Render `fig` as `dir/NAME.png` and `dir/NAME.svg`; returns both paths.
+pub fn render(fig: &Figure, dir: &Path) -> Result<(PathBuf, PathBuf), OutputError> {
+    render_drawable(fig, dir, &fig.name)
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! the other swept keys; PNG and SVG, and an HTML page of the sweep.
 
 use super::{SweepError, SweepFile, read_points, read_sweep_file};
-use crate::output::{OutputError, write_atomic};
+use crate::output::OutputError;
 use crate::report::html::FigureRef;
 use askama::Template;
 use plotters::prelude::*;
@@ -281,58 +281,34 @@ pub struct MapFigure {
     pub svg: PathBuf,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn render(
-    dir: &Path,
-    name: &str,
-    title: &str,
-    x_key: &str,
-    y_key: &str,
-    data: &MapData,
+/// One map to draw.
+struct Map<'a> {
+    title: String,
+    x_key: &'a str,
+    y_key: &'a str,
+    data: &'a MapData,
     layer: Layer,
-    boundary: Option<&[(f64, f64)]>,
-) -> Result<MapFigure, OutputError> {
-    crate::figure::register_font();
-    let png = dir.join(format!("{name}.png"));
-    let svg = dir.join(format!("{name}.svg"));
-    let enc = |p: &Path, detail: String| OutputError::Encode {
-        path: p.display().to_string(),
-        detail,
-    };
-    let tmp = dir.join(format!(".{name}.partial.png"));
-    draw_map(
-        BitMapBackend::new(&tmp, crate::figure::SIZE).into_drawing_area(),
-        title,
-        x_key,
-        y_key,
-        data,
-        layer,
-        boundary,
-    )
-    .map_err(|e| enc(&png, e))?;
-    std::fs::rename(&tmp, &png).map_err(|source| OutputError::Io {
-        path: png.display().to_string(),
-        source,
-    })?;
-    let mut text = String::new();
-    draw_map(
-        SVGBackend::with_string(&mut text, crate::figure::SIZE).into_drawing_area(),
-        title,
-        x_key,
-        y_key,
-        data,
-        layer,
-        boundary,
-    )
-    .map_err(|e| enc(&svg, e))?;
-    write_atomic(&svg, |w| {
-        std::io::Write::write_all(w, text.as_bytes()).map_err(|e| e.to_string())
-    })?;
-    Ok(MapFigure {
-        title: title.into(),
-        png,
-        svg,
-    })
+    boundary: Option<&'a [(f64, f64)]>,
+}
+
+impl crate::figure::Drawable for Map<'_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_map(
+            root,
+            &self.title,
+            self.x_key,
+            self.y_key,
+            self.data,
+            self.layer,
+            self.boundary,
+        )
+    }
 }
 
 /// The sweep page.
@@ -456,16 +432,17 @@ pub fn plot_sweep(
                     "rate"
                 }
             );
-            figs.push(render(
-                &maps,
-                &name,
-                &format!("{what}{suffix}"),
-                &xk,
-                &yk,
-                &data,
+            let title = format!("{what}{suffix}");
+            let map = Map {
+                title: title.clone(),
+                x_key: &xk,
+                y_key: &yk,
+                data: &data,
                 layer,
-                boundary.as_deref(),
-            )?);
+                boundary: boundary.as_deref(),
+            };
+            let (png, svg) = crate::figure::render_drawable(&map, &maps, &name)?;
+            figs.push(MapFigure { title, png, svg });
         }
     }
     let refs: Vec<FigureRef> = figs
