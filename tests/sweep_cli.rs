@@ -148,3 +148,43 @@ fn a_study_plots_its_maps_and_a_slurm_script_runs_by_hand() {
         std::fs::read(slurm_out.join("points.csv")).unwrap()
     );
 }
+
+#[test]
+fn points_csv_is_the_same_with_1_and_2_rayon_threads() {
+    let dir = tmp("sweep-threads");
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_nanotele"))
+            .args([
+                "sweep",
+                "--study",
+                "zwidth",
+                "--set",
+                "task.duration_s=1.5",
+                "--grid",
+                "device.damping_n_s_per_m=0:2.6:5",
+                "--grid",
+                "wall.stiffness_n_per_m=500:5000:4",
+                "--lhs",
+                "3",
+                "--range",
+                "device.mass_kg=0.05:0.2",
+                "--seed",
+                "7",
+                "--out",
+                s(&out),
+            ])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out.join("points.csv")).unwrap()
+    };
+    let one = run("1");
+    assert_eq!(one, run("2"));
+    // 5 x 4 grid x 3 wall dampings x 3 Latin-hypercube points
+    assert_eq!(
+        String::from_utf8(one).unwrap().lines().count(),
+        1 + 5 * 4 * 3 * 3
+    );
+}
