@@ -3,7 +3,6 @@
 use super::{Failure, bad_input, failed};
 use nanotele_lab::sweep::{self, SweepError, slurm, spec::SweepSpec, studies};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// One run per point of a grid, list or Latin hypercube over any scenario keys, in parallel:
 /// the stability verdict, Miller's margin and the run's figures of merit per point.
@@ -55,9 +54,6 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
 }
-
-/// Set by Ctrl-C (SIGINT) or SIGTERM: the sweep stops at the next point.
-static STOP: AtomicBool = AtomicBool::new(false);
 
 fn classify(e: SweepError) -> Failure {
     if e.is_bad_input() {
@@ -140,10 +136,12 @@ pub fn run(a: Args) -> Result<(), Failure> {
         );
         return Ok(());
     }
-    ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed)).map_err(failed)?;
+    // SIGINT/SIGTERM: the sweep stops at the next point, keeps points.partial.csv, marks
+    // sweep.json incomplete and exits 130; the same command resumes it
+    let stop = super::stop_on_signal()?;
     let bar = progress_bar();
     let progress = |done: usize, total: usize| bar.update(done, total);
-    let r = sweep::run(&prepared, &a.out, shard, &STOP, &progress).map_err(classify)?;
+    let r = sweep::run(&prepared, &a.out, shard, stop, &progress).map_err(classify)?;
     bar.finish();
     println!("{r} -> {}", a.out.display());
     if a.plot && r.complete {
