@@ -459,3 +459,30 @@ fn contact_models_bad_input_and_regime() {
     assert!((fj["contact"]["tabor_parameter"].as_f64().unwrap() - 2.349).abs() < 2e-3);
     assert_eq!(fj["models"].as_array().unwrap().len(), 5);
 }
+
+/// Command-line fixes of issue 11: an OS error printed once, `--set` without `=` named as such.
+#[test]
+fn os_errors_once_and_set_without_equals_named() {
+    let dir = tmp("cli-fixes");
+    let out = dir.join("out");
+    let o = nanotele(&["run", "/nonexistent/scenario.toml", "--out", s(&out)]);
+    assert_bad_input_writes_nothing(&o, &["cannot read scenario file", "os error 2"], &out);
+    let e = stderr(&o);
+    assert_eq!(e.matches("os error 2").count(), 1, "{e}");
+    let o = nanotele(&[
+        "run",
+        "--set",
+        "task.target_depth_m",
+        "2e-9",
+        "--out",
+        s(&out),
+    ]);
+    assert_bad_input_writes_nothing(
+        &o,
+        &[
+            "--set task.target_depth_m has no `=`",
+            "task.target_depth_m=2e-9",
+        ],
+        &out,
+    );
+}

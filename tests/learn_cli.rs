@@ -512,3 +512,66 @@ fn help_shows_an_example_for_each_new_command() {
         );
     }
 }
+
+/// `train --max-epochs 0` is refused; `train --out` into a missing folder makes it first, a
+/// folder as --out is refused before training; the same recording twice is refused.
+#[test]
+fn train_and_collect_refuse_what_would_waste_work() {
+    let f = fixture();
+    let scratch = tmp("waste");
+    let model = scratch.join("new/deeper/pv.json");
+    let o = nanotele(&[
+        "train",
+        "--data",
+        s(&f.data),
+        "--inputs",
+        "position",
+        "--max-epochs",
+        "0",
+        "--out",
+        s(&model),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-epochs"), "{}", stderr(&o));
+    assert!(!model.exists());
+    let o = nanotele(&[
+        "train",
+        "--data",
+        s(&f.data),
+        "--inputs",
+        "position",
+        "--max-epochs",
+        "2",
+        "--restarts",
+        "1",
+        "--out",
+        s(&model),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(model.exists(), "the missing folders were made");
+    let o = nanotele(&[
+        "train",
+        "--data",
+        s(&f.data),
+        "--inputs",
+        "position",
+        "--out",
+        s(&scratch),
+    ]);
+    assert_bad_input(&o, &["is a folder"]);
+    let run = scratch.join("rec");
+    let o = nanotele(&["run", "--out", s(&run)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = scratch.join("ds");
+    let o = nanotele(&[
+        "collect",
+        "--from-recording",
+        s(&run),
+        "--from-recording",
+        s(&run),
+        "--out",
+        s(&out),
+    ]);
+    assert_bad_input(&o, &["given twice"]);
+    assert!(!out.exists());
+}

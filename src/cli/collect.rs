@@ -30,6 +30,20 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let stop = super::stop_on_signal()?;
+    // the same recording twice would put the same runs in training, validation and test
+    for (i, d) in a.from_recording.iter().enumerate() {
+        let same = |x: &std::path::PathBuf| {
+            x == d || matches!((x.canonicalize(), d.canonicalize()), (Ok(p), Ok(q)) if p == q)
+        };
+        if let Some(j) = a.from_recording[..i].iter().position(same) {
+            return Err(super::bad_input(anyhow::anyhow!(
+                "--from-recording {} is given twice (arguments {} and {}): each recording may be used once",
+                d.display(),
+                j + 1,
+                i + 1
+            )));
+        }
+    }
     let s = a.scenario.load()?;
     let mut c = if a.from_recording.is_empty() {
         collect_until(&s, a.runs, a.seed, stop).map_err(|e| match e {

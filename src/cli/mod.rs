@@ -125,8 +125,34 @@ pub fn commit_outputs(
 impl ScenarioArgs {
     /// The scenario file (or the defaults) with the `--set` overrides, validated.
     fn load(&self) -> Result<Scenario, Failure> {
+        // `--set KEY VALUE` (no `=`) would take VALUE for the scenario file: name it instead
+        if let Some(o) = self.set.iter().find(|o| !o.contains('=')) {
+            let hint = self.scenario.as_ref().map_or(String::new(), |p| {
+                format!(" (did you mean {o}={}?)", p.display())
+            });
+            return Err(bad_input(anyhow::anyhow!(
+                "--set {o} has no `=`: expected --set SECTION.KEY=VALUE{hint}"
+            )));
+        }
         Scenario::load(self.scenario.as_deref(), &self.set).map_err(bad_input)
     }
+}
+
+/// The error and its causes on one line, each cause once: a cause whose text the line already
+/// holds (an OS error that a library message quotes) is not repeated.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
 }
 
 pub fn main() -> ExitCode {
@@ -135,7 +161,7 @@ pub fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
             // one line whatever an error quotes from a file
-            let msg: String = format!("{:#}", f.error)
+            let msg: String = one_line(&f.error)
                 .chars()
                 .map(|c| if c.is_control() { ' ' } else { c })
                 .collect();

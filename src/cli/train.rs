@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long)]
     restarts: Option<u32>,
     /// Largest number of epochs per run (trainlm's epochs).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     max_epochs: u32,
     /// Train on every N-th sample of the training and validation runs.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
@@ -48,6 +48,23 @@ pub struct Args {
 pub fn run(a: Args) -> Result<(), Failure> {
     use std::io::IsTerminal;
     let stop = super::stop_on_signal()?;
+    // the model file's place is checked (and its folder made) before any training
+    if a.out.is_dir() {
+        return Err(bad_input(anyhow::anyhow!(
+            "--out {} is a folder: give the model file's path, e.g. {}/model.json",
+            a.out.display(),
+            a.out.display()
+        )));
+    }
+    if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| {
+            bad_input(anyhow::anyhow!(
+                "--out {}: cannot make its folder {}: {e}",
+                a.out.display(),
+                parent.display()
+            ))
+        })?;
+    }
     let ds = Dataset::load(&a.data).map_err(bad_input)?;
     let init_path = a.init.as_ref().map(|p| p.display().to_string());
     let init_model = match &a.init {
