@@ -326,7 +326,8 @@ fn a_failing_second_output_leaves_neither_file_nor_temporary() {
         "no file without its partner"
     );
     assert_no_temporaries(&dir);
-    // the same for a single file: a folder in the way of the model file
+    // the same for a single file: a folder in the way of the model file is refused before
+    // any training (issue 11: outputs checked before long work), leaving nothing behind
     let model = dir.join("m.json");
     std::fs::create_dir_all(&model).unwrap();
     let o = nanotele(&[
@@ -344,6 +345,7 @@ fn a_failing_second_output_leaves_neither_file_nor_temporary() {
         "--stride",
         "20",
     ]);
-    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is a folder"), "{}", stderr(&o));
     assert_no_temporaries(&dir);
 }
