@@ -237,6 +237,33 @@ pub fn write_csv<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), OutputErro
     })
 }
 
+/// Write rows as CSV; with no rows, the header of `template` alone, so that a record stopped
+/// before its first row still names its columns (a CSV reader sees an empty table, not an
+/// empty file).
+pub fn write_csv_with_header<T: Serialize>(
+    path: &Path,
+    rows: &[T],
+    template: &T,
+) -> Result<(), OutputError> {
+    if !rows.is_empty() {
+        return write_csv(path, rows);
+    }
+    let mut c = csv::Writer::from_writer(Vec::new());
+    let enc = |detail: String| OutputError::Encode {
+        path: path.display().to_string(),
+        detail,
+    };
+    c.serialize(template).map_err(|e| enc(e.to_string()))?;
+    let bytes = c.into_inner().map_err(|e| enc(e.to_string()))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let header = text.lines().next().unwrap_or_default().to_string();
+    write_atomic(path, |w| {
+        w.write_all(header.as_bytes())
+            .and_then(|()| w.write_all(b"\n"))
+            .map_err(|e| e.to_string())
+    })
+}
+
 /// Write a value as pretty JSON.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), OutputError> {
     write_atomic(path, |w| {
@@ -267,7 +294,11 @@ pub fn write_run(dir: &Path, run: &Run, scenario: &Scenario) -> Result<(), Outpu
         path: dir.display().to_string(),
         source,
     })?;
-    write_csv(&dir.join("timeseries.csv"), &run.rows)?;
+    write_csv_with_header(
+        &dir.join("timeseries.csv"),
+        &run.rows,
+        &nanotele_core::sim::Row::NAN,
+    )?;
     write_json(
         &dir.join("summary.json"),
         &RunSummaryFile {
@@ -288,4 +319,20 @@ pub fn save_model(model: &ModelFile, path: &Path) -> Result<(), OutputError> {
             .and_then(|()| w.write_all(b"\n"))
             .map_err(|e| e.to_string())
     })
+}
+
+#[cfg(test)]
+mod empty_table_tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_time_series_still_names_its_columns() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        write_csv_with_header(&path, &[], &nanotele_core::sim::Row::NAN).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 1, "{text}");
+        assert!(text.starts_with("time_s,master_position_m,"), "{text}");
+        assert!(text.trim_end().ends_with(",phase"), "{text}");
+    }
 }

@@ -60,6 +60,34 @@ pub struct Row {
     pub phase: Phase,
 }
 
+impl Row {
+    /// A row of NaN (the template of the time series' columns, e.g. for the header of a run
+    /// stopped before its first sample).
+    pub const NAN: Row = Row {
+        time_s: f64::NAN,
+        master_position_m: f64::NAN,
+        master_velocity_m_per_s: f64::NAN,
+        encoder_position_m: f64::NAN,
+        velocity_estimate_m_per_s: f64::NAN,
+        intent_m: f64::NAN,
+        command_m: f64::NAN,
+        slave_position_m: f64::NAN,
+        deflection_m: f64::NAN,
+        tip_surface_distance_m: f64::NAN,
+        tip_force_n: f64::NAN,
+        rendered_force_n: f64::NAN,
+        reference_force_n: f64::NAN,
+        injected_force_n: f64::NAN,
+        device_force_n: f64::NAN,
+        operator_force_n: f64::NAN,
+        alpha_n_s_per_m: f64::NAN,
+        injected_damping_n_s_per_m: f64::NAN,
+        environment_port_energy_j: f64::NAN,
+        operator_port_energy_j: f64::NAN,
+        phase: Phase::Approach,
+    };
+}
+
 /// Where and why a run stopped early.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Failure {
