@@ -183,7 +183,6 @@ pub struct SummaryAccumulator {
     last_pull_off: Option<f64>,
     range: (f64, f64),
     velocity: Vec<f64>,
-    samples: usize,
     max_penetration: f64,
     min_tip_force: f64,
     max_tip_force: f64,
@@ -195,7 +194,7 @@ pub struct SummaryAccumulator {
     margin: MarginTracker,
 }
 
-/// Largest of `acc` and `v`, NaN samples skipped.
+/// `pick(acc, v)` (max or min), NaN samples skipped.
 fn fold(acc: f64, v: f64, pick: fn(f64, f64) -> f64) -> f64 {
     if v.is_nan() { acc } else { pick(acc, v) }
 }
@@ -211,7 +210,6 @@ impl SummaryAccumulator {
             last_pull_off: None,
             range: (f64::INFINITY, f64::NEG_INFINITY),
             velocity: Vec::with_capacity(capacity),
-            samples: 0,
             max_penetration: 0.0,
             min_tip_force: f64::INFINITY,
             max_tip_force: f64::NEG_INFINITY,
@@ -242,7 +240,6 @@ impl SummaryAccumulator {
         }
         self.in_contact = contact;
         self.velocity.push(row.master_velocity_m_per_s);
-        self.samples += 1;
         self.max_penetration = fold(self.max_penetration, -row.tip_surface_distance_m, f64::max);
         self.min_tip_force = fold(self.min_tip_force, row.tip_force_n, f64::min);
         self.max_tip_force = fold(self.max_tip_force, row.tip_force_n, f64::max);
@@ -278,14 +275,14 @@ impl SummaryAccumulator {
             verdict.outcome = super::verdict::Outcome::Undetermined;
             verdict.reason = format!(
                 "interrupted by a signal after {} samples: no verdict on a partial record",
-                self.samples
+                self.velocity.len()
             );
         }
         Summary {
             complete: end.failure.is_none() && !end.interrupted,
             interrupted: end.interrupted,
             failure: end.failure,
-            samples: self.samples,
+            samples: self.velocity.len(),
             stable: verdict.outcome == super::verdict::Outcome::Stable,
             verdict,
             miller_margin: self.margin.finish(),
@@ -300,7 +297,7 @@ impl SummaryAccumulator {
             alpha_undefined_samples: self.alpha_undefined,
             delta_available_n_s_per_m: end.delta_available_n_s_per_m,
             injected_damping_max: self.injected_max,
-            injected_damping_mean: self.injected_sum / self.samples.max(1) as f64,
+            injected_damping_mean: self.injected_sum / self.velocity.len().max(1) as f64,
             dissipated_by_injection_j: end.dissipated_by_injection_j,
             first_contact_s: self.first_contact,
             last_pull_off_s: self.last_pull_off,

@@ -283,13 +283,11 @@ fn write_rows(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<()
     })
 }
 
-fn counts(rows: &[Vec<String>], keys: usize) -> Counts {
+fn counts<'a>(rows: impl IntoIterator<Item = &'a Vec<String>>, keys: usize) -> Counts {
     let col = 2 + keys; // point, keys..., seed, stable
-    let mut c = Counts {
-        points: rows.len(),
-        ..Counts::default()
-    };
+    let mut c = Counts::default();
     for r in rows {
+        c.points += 1;
         match r.get(col).map(String::as_str) {
             Some("stable") => c.stable += 1,
             Some("unstable") => c.unstable += 1,
@@ -400,7 +398,6 @@ pub fn run(
         .filter(|k| !done.contains_key(k))
         .collect();
     let write_file = |complete: bool, rows: &BTreeMap<usize, Vec<String>>| {
-        let rows: Vec<Vec<String>> = rows.values().cloned().collect();
         write_json(
             &json_path,
             &SweepFile {
@@ -412,7 +409,7 @@ pub fn run(
                 total_points: p.points.len(),
                 shard: shard.map(|(i, n)| [i, n]),
                 expected_points: mine.len(),
-                counts: counts(&rows, p.keys.len()),
+                counts: counts(rows.values(), p.keys.len()),
                 complete,
                 wall_time_s: start.elapsed().as_secs_f64(),
             },
@@ -480,7 +477,7 @@ pub fn run(
     write_file(complete, &done)?;
     Ok(SweepRun {
         dir: dir.to_path_buf(),
-        counts: counts(&done.values().cloned().collect::<Vec<_>>(), p.keys.len()),
+        counts: counts(done.values(), p.keys.len()),
         ran,
         complete,
         wall_time_s: start.elapsed().as_secs_f64(),
