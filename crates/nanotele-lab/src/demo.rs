@@ -35,6 +35,7 @@ use nanotele_core::scenario::{Scenario, ScenarioError};
 use nanotele_core::sim::{HapticLoop, Run, delta_available, run_loop};
 use nanotele_core::surrogate::lm::LmOptions;
 use nanotele_core::surrogate::model_file::ModelFile;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -544,24 +545,31 @@ struct Performed {
 
 /// Perform `specs` on `m`: first every case that is not blind, then the blind ones, sized
 /// for the worst alpha the others saw over the task; returned in the order of `specs`, with
-/// the blind damping used.
+/// the blind damping used. The cases of each group run in parallel (each run is independent
+/// and deterministic, so the results do not depend on the threads).
 fn perform(
     m: &Scenario,
     specs: &[CaseSpec],
     psi: &Psi,
 ) -> Result<(Vec<Performed>, Option<f64>), DemoError> {
-    let mut done: Vec<Option<Performed>> = specs.iter().map(|_| None).collect();
-    for (slot, spec) in done.iter_mut().zip(specs) {
-        if spec.injection != Injection::Blind {
-            let sc = case_scenario(m, spec, 0.0);
-            let run = run_case(&sc, spec, psi)?;
-            *slot = Some(Performed {
-                spec: *spec,
-                scenario: sc,
-                run,
-            });
-        }
-    }
+    let group = |blind: Option<f64>| -> Result<Vec<Option<Performed>>, DemoError> {
+        specs
+            .par_iter()
+            .map(|spec| {
+                if (spec.injection == Injection::Blind) != blind.is_some() {
+                    return Ok(None);
+                }
+                let sc = case_scenario(m, spec, blind.unwrap_or(0.0));
+                let run = run_case(&sc, spec, psi)?;
+                Ok(Some(Performed {
+                    spec: *spec,
+                    scenario: sc,
+                    run,
+                }))
+            })
+            .collect()
+    };
+    let mut done = group(None)?;
     let mut blind_used = None;
     if specs.iter().any(|c| c.injection == Injection::Blind) {
         let worst = done
@@ -571,19 +579,25 @@ fn perform(
             .fold(f64::NEG_INFINITY, f64::max);
         let blind = ((1.0 + m.damping.margin_fraction) * worst - delta_available(m)).max(0.0);
         blind_used = Some(blind);
-        for (slot, spec) in done.iter_mut().zip(specs) {
-            if spec.injection == Injection::Blind {
-                let sc = case_scenario(m, spec, blind);
-                let run = run_case(&sc, spec, psi)?;
-                *slot = Some(Performed {
-                    spec: *spec,
-                    scenario: sc,
-                    run,
-                });
+        for (slot, b) in done.iter_mut().zip(group(Some(blind))?) {
+            if b.is_some() {
+                *slot = b;
             }
         }
     }
     Ok((done.into_iter().flatten().collect(), blind_used))
+}
+
+/// The scenario of the setting where the stability margin is gone ([`UNSTABLE_SETTING`]) on
+/// the sample of Young's modulus `youngs_modulus_pa` [Pa], from the demo's scenario `s`.
+fn margin_gone_scenario(s: &Scenario, youngs_modulus_pa: f64) -> Result<Scenario, DemoError> {
+    let sets: Vec<String> = UNSTABLE_SETTING.iter().map(|x| x.to_string()).collect();
+    let mut s0 = s.clone();
+    s0.damping.operator_lower_bound_n_s_per_m = 0.0;
+    let mut u = s0.with_overrides(&sets)?;
+    u.tip_sample.youngs_modulus_pa = youngs_modulus_pa;
+    u.damping.operator_lower_bound_n_s_per_m = OPERATOR_SHARE * u.operator.damping_n_s_per_m;
+    Ok(u)
 }
 
 /// The colour of a case in every figure (index into [`crate::figure::LINE`]).
@@ -890,23 +904,68 @@ pub fn run_demo_until(
         ..ProseSection::default()
     };
 
-    // 4. the four cases per material
+    // 4. and 5. run first, all at once: the four cases per material and the setting where the
+    // margin is gone (on the 10 GPa sample, or the first); each run is independent and
+    // deterministic, so running them in parallel changes nothing but the wall time
     before("material cases")?;
+    let material_scenarios: Vec<Scenario> = psi
+        .iter()
+        .map(|p| {
+            let mut m = s.clone();
+            m.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
+            m
+        })
+        .collect();
+    let margin_psi = psi
+        .iter()
+        .find(|p| (p.youngs_modulus_pa - 10e9).abs() < 1e6)
+        .or(psi.first());
+    let margin_scenario = match margin_psi {
+        Some(p) => Some(margin_gone_scenario(&s, p.youngs_modulus_pa)?),
+        None => None,
+    };
+    for p in &psi {
+        progress(&format!("four cases on {}", p.name));
+    }
+    if margin_psi.is_some() {
+        progress("the setting where the stability margin is gone");
+    }
+    let (material_runs, margin_runs) = rayon::join(
+        || {
+            material_scenarios
+                .par_iter()
+                .zip(&psi)
+                .map(|(m, p)| {
+                    let net = Psi {
+                        model: &p.model,
+                        scenario: m,
+                        force_ratio: 1.0,
+                        alpha: opts.psi_alpha,
+                    };
+                    perform(m, &MATERIAL_CASES, &net)
+                })
+                .collect::<Vec<_>>()
+        },
+        || {
+            margin_psi.zip(margin_scenario.as_ref()).map(|(p, u)| {
+                // psi was trained at the paper's force scaling: the rendered force is linear
+                // in alpha_f
+                let net = Psi {
+                    model: &p.model,
+                    scenario: &s,
+                    force_ratio: u.scaling.force / s.scaling.force,
+                    alpha: opts.psi_alpha,
+                };
+                perform(u, &MARGIN_GONE_CASES, &net)
+            })
+        },
+    );
     let mut cases = Vec::new();
     let mut blind = Vec::new();
     let mut materials = Vec::new();
     let mut alpha_check = Vec::new();
-    for p in &psi {
-        let mut m = s.clone();
-        m.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
-        progress(&format!("four cases on {}", p.name));
-        let net = Psi {
-            model: &p.model,
-            scenario: &m,
-            force_ratio: 1.0,
-            alpha: opts.psi_alpha,
-        };
-        let (performed, blind_used) = perform(&m, &MATERIAL_CASES, &net)?;
+    for ((p, m), result) in psi.iter().zip(&material_scenarios).zip(material_runs) {
+        let (performed, blind_used) = result?;
         let b_fixed = blind_used.unwrap_or(0.0);
         blind.push((p.name.clone(), b_fixed));
         let first = cases.len();
@@ -995,26 +1054,8 @@ pub fn run_demo_until(
     // 5. the setting where the margin is gone, on the 10 GPa sample (or the first)
     before("margin gone")?;
     let mut margin_gone = None;
-    if let Some(p) = psi
-        .iter()
-        .find(|p| (p.youngs_modulus_pa - 10e9).abs() < 1e6)
-        .or(psi.first())
-    {
-        progress("the setting where the stability margin is gone");
-        let sets: Vec<String> = UNSTABLE_SETTING.iter().map(|x| x.to_string()).collect();
-        let mut s0 = s.clone();
-        s0.damping.operator_lower_bound_n_s_per_m = 0.0;
-        let mut u = s0.with_overrides(&sets)?;
-        u.tip_sample.youngs_modulus_pa = p.youngs_modulus_pa;
-        u.damping.operator_lower_bound_n_s_per_m = OPERATOR_SHARE * u.operator.damping_n_s_per_m;
-        // psi was trained at the paper's force scaling: the rendered force is linear in alpha_f
-        let net = Psi {
-            model: &p.model,
-            scenario: &s,
-            force_ratio: u.scaling.force / s.scaling.force,
-            alpha: opts.psi_alpha,
-        };
-        let (performed, _) = perform(&u, &MARGIN_GONE_CASES, &net)?;
+    if let (Some(p), Some(u), Some(result)) = (margin_psi, margin_scenario.as_ref(), margin_runs) {
+        let (performed, _) = result?;
         let first = cases.len();
         record_cases(&p.name, &performed, &dirs, &mut cases)?;
         let mine: Vec<&CaseResult> = cases[first..].iter().collect();
