@@ -691,22 +691,31 @@ struct MaterialPsi {
     model: ModelFile,
 }
 
-/// Stage 2: both networks per material, saved and evaluated on the test runs.
+/// Stage 2: both networks per material, saved and evaluated on the test runs. The four
+/// trainings run in parallel (as do their restarts and the chunks of every epoch); each is
+/// deterministic for its seed whatever the threads, so this changes only the wall time.
 fn train_stage(
     ds: &Dataset,
     dirs: &Dirs,
     opts: DemoOptions,
     progress: &mut impl FnMut(&str),
 ) -> Result<(Vec<NetworkResult>, Vec<MaterialPsi>), DemoError> {
-    let mut networks = Vec::new();
-    let mut psi = Vec::new();
-    for mat in ds.metadata.materials.clone() {
-        for inputs in [Inputs::Position, Inputs::PositionVelocity] {
-            progress(&format!(
-                "training the {} network on {}",
-                inputs.name(),
-                mat.name
-            ));
+    let jobs: Vec<_> = ds
+        .metadata
+        .materials
+        .iter()
+        .flat_map(|mat| [Inputs::Position, Inputs::PositionVelocity].map(|inputs| (mat, inputs)))
+        .collect();
+    for (mat, inputs) in &jobs {
+        progress(&format!(
+            "training the {} network on {}",
+            inputs.name(),
+            mat.name
+        ));
+    }
+    let trained: Vec<_> = jobs
+        .par_iter()
+        .map(|&(mat, inputs)| -> Result<_, DemoError> {
             let req = TrainRequest {
                 inputs,
                 material: Some(&mat.name),
@@ -733,22 +742,28 @@ fn train_stage(
                 Some(&mat.name),
                 Some(inputs),
             )?;
-            let best = trained.outcome.best();
-            networks.push(NetworkResult {
-                material: mat.name.clone(),
-                inputs: inputs.name().into(),
-                model: path.display().to_string(),
-                epochs: best.epochs,
-                stop: format!("{:?}", best.stop),
-                evaluation,
+            Ok((trained, path, evaluation))
+        })
+        .collect();
+    let mut networks = Vec::new();
+    let mut psi = Vec::new();
+    for ((mat, inputs), result) in jobs.into_iter().zip(trained) {
+        let (trained, path, evaluation) = result?;
+        let best = trained.outcome.best();
+        networks.push(NetworkResult {
+            material: mat.name.clone(),
+            inputs: inputs.name().into(),
+            model: path.display().to_string(),
+            epochs: best.epochs,
+            stop: format!("{:?}", best.stop),
+            evaluation,
+        });
+        if inputs == Inputs::PositionVelocity {
+            psi.push(MaterialPsi {
+                name: mat.name.clone(),
+                youngs_modulus_pa: mat.youngs_modulus_pa,
+                model: trained.model,
             });
-            if inputs == Inputs::PositionVelocity {
-                psi.push(MaterialPsi {
-                    name: mat.name.clone(),
-                    youngs_modulus_pa: mat.youngs_modulus_pa,
-                    model: trained.model,
-                });
-            }
         }
     }
     Ok((networks, psi))
