@@ -1029,7 +1029,7 @@ pub fn run_demo_until(
             ),
         ];
         let find = |k: &str| mine.iter().copied().find(|c| c.case == k);
-        let delta = delta_available(&m);
+        let delta = delta_available(m);
         let mut paragraphs = vec![
             format!(
                 "Case (c) is the paper's architecture: the network renders the environment, Miller's alpha comes from it at every sample and the missing dissipation is injected. delta_available = {delta:.4} N s/m: the device's damping b_m = {} N s/m and {:.0} % of the grip's {} N s/m (damping.operator_lower_bound_n_s_per_m = {}, saved in each case's scenario; `nanotele run` with the default scenario counts b_m alone).",
@@ -1038,14 +1038,14 @@ pub fn run_demo_until(
                 m.operator.damping_n_s_per_m,
                 m.damping.operator_lower_bound_n_s_per_m
             ),
-            demo_text::blind(name, b_fixed, delta, &m, find("b")),
+            demo_text::blind(name, b_fixed, delta, m, find("b")),
             format!(
                 "Verdicts (stable as defined above the table): {}",
                 demo_text::verdicts(&mine)
             ),
         ];
         if let Some(a) = find("a") {
-            paragraphs.extend(demo_text::contact_physics(name, &m, a));
+            paragraphs.extend(demo_text::contact_physics(name, m, a));
         }
         paragraphs.extend(demo_text::networks(
             &networks
@@ -1103,7 +1103,7 @@ pub fn run_demo_until(
                     "a 250 Hz loop, a light fingertip grip and twice the paper's force scaling",
                     UNSTABLE_SETTING.join(", "),
                     alpha_max,
-                    delta_available(&u)
+                    delta_available(u)
                 ),
                 format!("Verdicts: {}", demo_text::verdicts(&mine)),
             ],
