@@ -5,7 +5,9 @@
 //! Issue 17 appended four columns (beta_n_s_per_m, alpha_identified_n_s_per_m,
 //! alpha_identified_std_n_s_per_m, beta_identified_n_s_per_m; the last three NaN with the
 //! identification off): the first 21 columns still hash to the digests of before
-//! (b6174a1d... and 4e9560fa..., `cut -d, -f1-21 timeseries.csv | sha256sum`).
+//! (b6174a1d... and 4e9560fa..., `cut -d, -f1-21 timeseries.csv | sha256sum`). Issue 14b
+//! changed the default integrator (tabulated fine steps): those digests are now those of
+//! `--set sampling.fine_table_substep_s=0`, and the defaults have new ones.
 
 mod common;
 use common::*;
@@ -49,30 +51,50 @@ fn run_digest(args: &[&str], threads: usize) -> (String, String) {
 
 #[test]
 fn default_runs_are_bit_identical_across_runs_threads_and_the_refactor() {
-    // The defaults' first 21 columns give the bytes recorded from 3d46cd7 (the columns issue
-    // 17 appended are not in those digests); issue 14's opt-in long steps
-    // (`sampling.long_substep_s=1e-4`, the far field with the van der Waals stiffness folded in)
-    // have their own digests, recorded from i14b's 2d78682, so a change to either integrator
-    // shows here. The whole file, new columns included, is the same on every thread count.
-    let cases: [(&[&str], &str); 4] = [
+    // Issue 14b made the tabulated fine steps (`sampling.fine_table_substep_s = 250e-9`) the
+    // default, which changes every run's numbers from the first fine step on (the snap-in):
+    // the new defaults' digests are recorded from branch i14e. With
+    // `sampling.fine_table_substep_s=0` (the explicit fine steps before issue 14b) the first 21
+    // columns still give the bytes recorded from 3d46cd7 (the columns issue 17 appended are
+    // not in those digests), and issue 14's opt-in long steps (`sampling.long_substep_s=1e-4`,
+    // the far field with the van der Waals stiffness folded in) those recorded from i14b's
+    // 2d78682; with the tabulated fine steps the long steps have digests recorded from i14e.
+    // So a change to any of the integrators shows here. The whole file, new columns included,
+    // is the same on every thread count.
+    const OLD_FINE: &str = "sampling.fine_table_substep_s=0";
+    const LONG: &str = "sampling.long_substep_s=1e-4";
+    const PAPER_1GPA: &str = "scenarios/paper-1gpa.toml";
+    let cases: [(&[&str], &str); 8] = [
         (
             &[],
+            "985230c796134d78ffec826149ae036da409e2664968c3bcab5a3a27c1455a33",
+        ),
+        (
+            &[PAPER_1GPA],
+            "570b92deec7e60cb1d23609e66d892a1cb8ebcd0774930679302a8aef82dd2f8",
+        ),
+        (
+            &["--set", LONG],
+            "10c7ee9b2c7c0d0fe4cd617f12f9915c013dafd06d5b3b67fe1e5cbdaf0d9d8e",
+        ),
+        (
+            &[PAPER_1GPA, "--set", LONG],
+            "7c5332b1eae10c67d2088665640d8f5fb8ce2756d7ad4eb74ddda78bf7752208",
+        ),
+        (
+            &["--set", OLD_FINE],
             "b6174a1de501036c1b810267747dac93e9d26d40509cc03113101ef305635f09",
         ),
         (
-            &["scenarios/paper-1gpa.toml"],
+            &[PAPER_1GPA, "--set", OLD_FINE],
             "4e9560fafc827bb3f4a480d8b8a61f253e9fc7a3a76e44a87cfc9fe2fc38dfbc",
         ),
         (
-            &["--set", "sampling.long_substep_s=1e-4"],
+            &["--set", LONG, "--set", OLD_FINE],
             "ee9880a6fd30d4c9118071aecd6dcbaea2da7e91c9e4a1bea7adf72614161a18",
         ),
         (
-            &[
-                "scenarios/paper-1gpa.toml",
-                "--set",
-                "sampling.long_substep_s=1e-4",
-            ],
+            &[PAPER_1GPA, "--set", LONG, "--set", OLD_FINE],
             "47101ec9c0d8f815fb5bc7b130a93c952f6176a8c081faccf412563d83e2a59d",
         ),
     ];

@@ -4,7 +4,10 @@
 //!   contact with each force law of `tip_sample.model`;
 //! - the whole default 3 s run (3000 samples) on E = 10 GPa;
 //! - the same contact sample and whole run with the opt-in long steps of issue 14
-//!   (`sampling.long_substep_s = 100e-6`) beside the default (coarse sub-steps only), in the same run.
+//!   (`sampling.long_substep_s = 100e-6`) beside the default (coarse sub-steps only), in the same run;
+//! - the snap-in (five samples of a 15 nm/s staircase approach), the contact sample and the
+//!   whole runs with the default tabulated fine steps of issue 14b beside the explicit fine
+//!   steps of before (`sampling.fine_table_substep_s = 0`), in the same run.
 
 use nanotele_core::environment::{Environment, afm::AfmEnvironment};
 use nanotele_core::physics::slave::SlaveSide;
@@ -25,12 +28,16 @@ fn slave_sample_free_motion(bencher: divan::Bencher) {
 }
 
 /// A slave side pressed about 2 nm into the 10 GPa sample (a default-run state), with the
-/// opt-in long steps (`long`) and the default coarse sub-steps (`coarse`).
-#[divan::bench(args = ["long", "coarse"])]
+/// opt-in long steps (`long`), the default coarse sub-steps (`coarse`), and each with the
+/// explicit fine steps of before issue 14b (`sampling.fine_table_substep_s = 0`).
+#[divan::bench(args = ["long", "coarse", "long-explicit-fine", "coarse-explicit-fine"])]
 fn slave_sample_in_contact(bencher: divan::Bencher, integrator: &str) {
     let mut s = Scenario::default();
-    if integrator == "long" {
+    if integrator.starts_with("long") {
         s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    }
+    if integrator.ends_with("explicit-fine") {
+        s.sampling.fine_table_substep_s = 0.0;
     }
     let mut env = AfmEnvironment::new(&s);
     // walk the command into contact and let it settle there
@@ -66,6 +73,41 @@ fn slave_sample_in_contact_by_model(bencher: divan::Bencher, model: &str) {
     bencher.bench_local(|| env.slave.advance(divan::black_box(u)).unwrap());
 }
 
+/// The five 1 ms samples around the snap-in of a 15 nm/s staircase approach from 9 nm (the
+/// `convergence` example's command), from a copy of the side two samples before the first
+/// contact, with explicit fine steps (`explicit`, `fine_table_substep_s = 0`, before issue
+/// 14b) and the default tabulated fine steps of 250 ns (`tabulated`). The copies carry the
+/// tables built on the way.
+#[divan::bench(args = ["explicit", "tabulated"], sample_count = 30)]
+fn slave_snap_in_5_samples(bencher: divan::Bencher, integrator: &str) {
+    let mut s = Scenario::default();
+    if integrator == "explicit" {
+        s.sampling.fine_table_substep_s = 0.0;
+    }
+    let u = |k: usize| 9e-9 + 15e-9 * k as f64 * 1e-3;
+    let mut sl = SlaveSide::from_scenario(&s);
+    sl.settle(u(0));
+    let a0 = sl.law_contact_separation();
+    let mut before = vec![sl.clone()];
+    let mut k = 0;
+    while sl.separation() > a0 {
+        sl.advance(u(k)).unwrap();
+        k += 1;
+        before.push(sl.clone());
+        assert!(k < 1000, "no snap-in");
+    }
+    // k: the sample that ends in contact; start two samples before it
+    let k0 = k - 3;
+    let start = before.swap_remove(k0);
+    bencher
+        .with_inputs(|| start.clone())
+        .bench_local_values(|mut sl: SlaveSide| {
+            (k0..k0 + 5)
+                .map(|j| sl.advance(divan::black_box(u(j))).unwrap().substeps)
+                .sum::<u32>()
+        });
+}
+
 /// The whole default run: 3 s of the indentation task at 1 kHz.
 #[divan::bench(sample_count = 20)]
 fn default_run_3_s() -> usize {
@@ -77,6 +119,25 @@ fn default_run_3_s() -> usize {
 fn default_run_3_s_long_steps() -> usize {
     let mut s = Scenario::default();
     s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    run_indentation(&s).rows.len()
+}
+
+/// The whole default run with the explicit fine steps of before issue 14b
+/// (`sampling.fine_table_substep_s = 0`).
+#[divan::bench(sample_count = 20)]
+fn default_run_3_s_explicit_fine() -> usize {
+    let mut s = Scenario::default();
+    s.sampling.fine_table_substep_s = 0.0;
+    run_indentation(&s).rows.len()
+}
+
+/// The whole default run with the opt-in long steps and the explicit fine steps of before
+/// issue 14b.
+#[divan::bench(sample_count = 20)]
+fn default_run_3_s_long_steps_explicit_fine() -> usize {
+    let mut s = Scenario::default();
+    s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    s.sampling.fine_table_substep_s = 0.0;
     run_indentation(&s).rows.len()
 }
 

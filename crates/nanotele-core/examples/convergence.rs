@@ -102,12 +102,13 @@ fn ten_times_finer(s0: &Scenario) -> Scenario {
     s10.sampling.stiffness_tolerance_n_per_m /= 10.0;
     s10.sampling.stiffness_grid_n_per_m /= 10.0;
     s10.sampling.long_substep_s /= 10.0;
+    s10.sampling.fine_table_substep_s /= 10.0;
     s10
 }
 
 /// The whole default run (loop, operator, encoder) of `s0` against the same run 10x finer:
-/// (rms, rms rest).
-fn whole_run(name: &str, s0: &Scenario) -> (f64, f64) {
+/// (rms, rms rest, rms outside the snap-in's samples 630-660).
+fn whole_run(name: &str, s0: &Scenario) -> (f64, f64, f64) {
     let t0 = Instant::now();
     let a = nanotele_core::sim::run_indentation(s0);
     let ta = t0.elapsed().as_secs_f64();
@@ -115,47 +116,82 @@ fn whole_run(name: &str, s0: &Scenario) -> (f64, f64) {
     let fa: Vec<f64> = a.rows.iter().map(|r| r.tip_force_n).collect();
     let fb: Vec<f64> = b.rows.iter().map(|r| r.tip_force_n).collect();
     let pk = fb.iter().fold(0.0f64, |m, f| m.max(f.abs()));
-    compare(name, &fa, &fb, pk, ta, 0)
+    let (rms, rest) = compare(name, &fa, &fb, pk, ta, 0);
+    // away from the snap-in's lottery: the samples before 630 and after 660
+    let far: Vec<f64> = fa
+        .iter()
+        .zip(&fb)
+        .enumerate()
+        .filter(|(k, _)| !(630..=660).contains(k))
+        .map(|(_, (a, b))| ((a - b) / pk).powi(2))
+        .collect();
+    let far = (far.iter().sum::<f64>() / far.len() as f64).sqrt();
+    println!("{:>50} rms outside k = 630-660: {far:.2e}", "");
+    (rms, rest, far)
 }
 
-/// The whole-run rows, and the draws of the snap-in lottery: the default and the long steps
-/// each with the coarse or the fine step 1, 2 or 3 % shorter (integration just as fine).
+/// The whole-run rows, and the draws of the snap-in lottery: each integrator with the coarse
+/// or the fine step 1-3 % shorter (integration just as fine). With tabulated fine steps
+/// (40 per coarse step) a fine step 1 % or 2 % shorter gives the same 41 steps, so their fine
+/// draws are 1, 3 and 5 % shorter (41, 42 and 43 steps); the explicit fine steps are drawn
+/// both ways. `whole-run NAME` runs only the integrators whose name contains NAME.
 fn whole_runs() {
     let mut rows = vec![];
-    for (name, long) in [
-        (
-            "long steps 100 us",
-            nanotele_core::physics::slave::LONG_SUBSTEP_S,
-        ),
-        ("default (no long steps)", 0.0),
+    let only: Option<String> = std::env::args().skip_while(|a| a != "whole-run").nth(1);
+    let long = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    let tab = nanotele_core::physics::slave::FINE_TABLE_SUBSTEP_S;
+    let (old, new) = ([0.99, 0.98, 0.97], [0.99, 0.97, 0.95]);
+    for (name, long, fine_table, fines) in [
+        ("explicit fine (before 14b)", 0.0, 0.0, old),
+        ("explicit fine, draws 1/3/5 %", 0.0, 0.0, new),
+        ("tabulated fine 250 ns", 0.0, tab, new),
+        ("tabulated fine 500 ns", 0.0, 500e-9, new),
+        ("tabulated fine 1 us", 0.0, 1e-6, new),
+        ("long 100 us, explicit fine", long, 0.0, old),
+        ("long 100 us, tabulated fine", long, tab, new),
     ] {
+        if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
         let mut s0 = Scenario::default();
         s0.sampling.long_substep_s = long;
-        let mut rest = vec![whole_run(&format!("{name} 3 s run vs the same run 10x finer"), &s0).1];
-        for (coarse, fine) in [
-            (0.99, 1.0),
-            (0.98, 1.0),
-            (0.97, 1.0),
-            (1.0, 0.99),
-            (1.0, 0.98),
-            (1.0, 0.97),
-        ] {
+        s0.sampling.fine_table_substep_s = fine_table;
+        let mut rest = vec![whole_run(&format!("{name}: 3 s run vs 10x finer"), &s0)];
+        let draws = [(0.99, 1.0), (0.98, 1.0), (0.97, 1.0)]
+            .into_iter()
+            .chain(fines.map(|f| (1.0, f)));
+        for (coarse, fine) in draws {
             let mut s = s0.clone();
             s.sampling.coarse_substep_s *= coarse;
             s.sampling.max_substep_s *= fine;
-            rest.push(whole_run(&format!("  draw: coarse x {coarse}, fine x {fine}"), &s).1);
+            s.sampling.fine_table_substep_s *= fine;
+            rest.push(whole_run(
+                &format!("  draw: coarse x {coarse}, fine x {fine}"),
+                &s,
+            ));
         }
         rows.push((name, rest));
     }
-    println!("rms rest of the whole run over the 7 draws (the unperturbed one first):");
-    for (name, mut rest) in rows {
-        let first = rest[0];
-        rest.sort_by(f64::total_cmp);
+    println!("rms rest (and rms outside k = 630-660) of the whole run over the 7 draws:");
+    for (name, draws) in rows {
+        let stats = |mut v: Vec<f64>| {
+            let first = v[0];
+            v.sort_by(f64::total_cmp);
+            format!(
+                "unperturbed {first:.2e}, min {:.2e}, median {:.2e}, max {:.2e}",
+                v[0],
+                v[v.len() / 2],
+                v[v.len() - 1]
+            )
+        };
         println!(
-            "  {name:<28} unperturbed {first:.2e}, min {:.2e}, median {:.2e}, max {:.2e}",
-            rest[0],
-            rest[rest.len() / 2],
-            rest[rest.len() - 1]
+            "  {name:<30} rest: {}",
+            stats(draws.iter().map(|d| d.1).collect())
+        );
+        println!(
+            "  {:<30} outside: {}",
+            "",
+            stats(draws.iter().map(|d| d.2).collect())
         );
     }
 }
@@ -210,7 +246,9 @@ fn main() {
         }
         prev = Some(rms);
     }
-    println!("-- coarse steps with tabulated stiffness, fine steps at events (no long steps):");
+    println!(
+        "-- coarse steps with tabulated stiffness, explicit fine steps at events (no long steps, before issue 14b):"
+    );
     for (coarse, fine, tol, grid, zone) in [
         (10e-6, 50e-9, 2.0, 0.5, 0.0),
         (10e-6, 50e-9, 2.0, 0.5, 0.3e-9),
@@ -231,6 +269,7 @@ fn main() {
             fine_zone: zone,
             far_field: f64::INFINITY,
             long_substep: 0.0,
+            fine_table_substep: 0.0,
             ..base
         };
         let (f, time, steps) = run(set);
@@ -248,7 +287,48 @@ fn main() {
             steps,
         );
     }
-    println!("-- long steps (coarse 10 us, fine 25 ns, tol 2, grid 0.5 inside them):");
+    println!(
+        "-- tabulated fine steps (issue 14b; explicit fine 25 ns at their events, zone 0.3 nm):"
+    );
+    for (ft, coarse, long, tol, grid) in [
+        (100e-9, 10e-6, 0.0, 2.0, 0.5),
+        (250e-9, 10e-6, 0.0, 2.0, 0.5),
+        (500e-9, 10e-6, 0.0, 2.0, 0.5),
+        (1e-6, 10e-6, 0.0, 2.0, 0.5),
+        (250e-9, 20e-6, 0.0, 2.0, 0.5),
+        (250e-9, 5e-6, 0.0, 1.0, 0.5),
+        (250e-9, 10e-6, 0.0, 1.0, 0.5),
+        (250e-9, 10e-6, 0.0, 8.0, 0.5),
+        (250e-9, 10e-6, 0.0, 2.0, 2.0),
+        (250e-9, 10e-6, 1e-4, 2.0, 0.5),
+    ] {
+        let (f, time, steps) = run(Integration {
+            fine_table_substep: ft,
+            coarse_substep: coarse,
+            long_substep: long,
+            stiffness_tolerance: tol,
+            stiffness_grid: grid,
+            far_field: f64::INFINITY,
+            ..base
+        });
+        compare(
+            &format!(
+                "tab. fine {:.0} ns, coarse {:.0} us, tol {tol}, grid {grid}{}",
+                ft * 1e9,
+                coarse * 1e6,
+                if long > 0.0 { ", long 100 us" } else { "" }
+            ),
+            &f,
+            &reference,
+            peak,
+            time,
+            steps,
+        );
+    }
+    if std::env::args().any(|a| a == "tabulated") {
+        return;
+    }
+    println!("-- long steps (coarse 10 us, explicit fine 25 ns, tol 2, grid 0.5 inside them):");
     for (long, zone, tol) in [
         (1e-3, 0.3e-9, 2.0),
         (1e-3, 0.0, 2.0),
@@ -262,6 +342,7 @@ fn main() {
             fine_zone: zone,
             stiffness_tolerance: tol,
             far_field: f64::INFINITY,
+            fine_table_substep: 0.0,
             ..base
         });
         compare(
@@ -308,17 +389,20 @@ fn main() {
             steps,
         );
     }
-    // ten times finer than the default, as the issue's criterion asks: the new default (long
-    // steps) and the integrator before issue 14 (long_substep 0)
-    for (name, long) in [
-        (
-            "long steps 100 us",
-            nanotele_core::physics::slave::LONG_SUBSTEP_S,
-        ),
-        ("default (no long steps)", 0.0),
+    // ten times finer than each integrator, as the issue's criterion asks
+    let (long, tab) = (
+        nanotele_core::physics::slave::LONG_SUBSTEP_S,
+        nanotele_core::physics::slave::FINE_TABLE_SUBSTEP_S,
+    );
+    for (name, long, tab) in [
+        ("long 100 us, explicit fine", long, 0.0),
+        ("explicit fine (before 14b)", 0.0, 0.0),
+        ("tabulated fine 250 ns (default)", 0.0, tab),
+        ("long 100 us, tabulated fine", long, tab),
     ] {
         let b = Integration {
             long_substep: long,
+            fine_table_substep: tab,
             ..base
         };
         let (fd, _, _) = run(b);
@@ -328,6 +412,7 @@ fn main() {
             stiffness_tolerance: b.stiffness_tolerance / 10.0,
             stiffness_grid: b.stiffness_grid / 10.0,
             long_substep: b.long_substep / 10.0,
+            fine_table_substep: b.fine_table_substep / 10.0,
             ..b
         };
         let (f10, t10, s10) = run(finer);

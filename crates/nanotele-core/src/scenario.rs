@@ -422,6 +422,17 @@ section! {
         /// stays 0: anything up to `coarse_substep_s` selects coarse sub-steps only and the far
         /// field with the force fully explicit, the integrator the paper's numbers were checked with.
         pub long_substep_s: f64 = 0.0, allowed Between(0.0, 1.0);
+        /// Tabulated fine step of the slave side [s] (issue 14b): where a coarse sub-step is
+        /// redone finely, it is redone with steps this long whose linear part contains the
+        /// tabulated local tip-sample stiffness (as the coarse steps do), each redone with
+        /// `max_substep_s` steps and the force fully explicit when something happens in it
+        /// (the contact state, the meniscus or the law's state changes, or the stiffness moves
+        /// by more than `stiffness_tolerance_n_per_m`); a coarse step is then also refused
+        /// while the stiffness over the tip's ringing moves by more than that. Our default
+        /// 250 ns (`physics::slave::FINE_TABLE_SUBSTEP_S`), from the convergence study in
+        /// `docs/model.md`; anything up to `max_substep_s` (e.g. 0) selects explicit fine
+        /// steps only, the integrator before issue 14b.
+        pub fine_table_substep_s: f64 = 250e-9, allowed Between(0.0, p.coarse_substep_s);
     }
 }
 
@@ -1485,10 +1496,11 @@ mod tests {
             }
         }
         assert!(failures.is_empty(), "{}", failures.join("\n"));
-        // 92 floats (3 values each; 7 of them in [channel] and [stabiliser], 1 in issue 17's
-        // identification, 2 in [local_model]), 6 integers (2 of them damping.identify_samples,
+        // 93 floats (3 values each; 7 of them in [channel] and [stabiliser], 1 in issue 17's
+        // identification, 2 in [local_model], 1 issue 14b's sampling.fine_table_substep_s),
+        // 6 integers (2 of them damping.identify_samples,
         // identify_every; 1 local_model.update_epochs) and 1 list (2 values each).
-        assert_eq!(checked, 92 * 3 + 6 * 2 + 2);
+        assert_eq!(checked, 93 * 3 + 6 * 2 + 2);
     }
 
     #[test]
@@ -1542,6 +1554,11 @@ mod tests {
                 "force_modification.k_e_max_n_per_m=1e-3",
                 "force_modification.k_e_max_n_per_m = 0.001 is out of range: allowed a finite \
                  number in [0.002000000000002, 1e60]",
+            ),
+            (
+                "sampling.fine_table_substep_s=2e-5",
+                "sampling.fine_table_substep_s = 0.00002 is out of range: allowed a finite \
+                 number in [0, 0.00001], 0 or of magnitude at least 1e-60",
             ),
             (
                 "sampling.max_substep_s=0.01",

@@ -66,6 +66,17 @@ pub const FAR_FIELD_GRID_N_PER_M: f64 = 1e-3;
 /// Range of the finer far-field table [N/m] (beyond it, the far-field shortcut is not taken).
 pub const FAR_FIELD_RANGE_N_PER_M: f64 = 1.0;
 
+/// Which tabulated step [`SlaveSide::tabulated_step`] takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    /// A long step (`long_substep_s`).
+    Long,
+    /// A coarse sub-step (`coarse_substep_s`).
+    Coarse,
+    /// A tabulated fine step (`fine_table_substep_s`).
+    Fine,
+}
+
 /// What happened inside one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SampleReport {
@@ -113,6 +124,12 @@ pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
     long_dt: f64,
     n_long: u32,
     coarse_per_long: u32,
+    /// Tabulated fine steps: their table (None: explicit fine steps only, before issue 14b),
+    /// length, count per coarse step and explicit fine steps per tabulated one.
+    fine_table: Option<StiffnessTable<4>>,
+    fine_table_dt: f64,
+    n_fine_table: u32,
+    fine_per_table: u32,
     settings: Integration,
     max_penetration: f64,
 }
@@ -121,6 +138,15 @@ pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
 /// contact sample about 9 times cheaper at an RMS force error 1.0e-4 of the peak over the
 /// default run (6.1e-5 without).
 pub const LONG_SUBSTEP_S: f64 = 100e-6;
+
+/// The tabulated fine step measured in `docs/model.md` [s] (`sampling.fine_table_substep_s`).
+pub const FINE_TABLE_SUBSTEP_S: f64 = 250e-9;
+
+/// Spacing of the tabulated fine steps' reference stiffness, in units of
+/// `stiffness_grid_n_per_m` (4 N/m by default): over a 250 ns step a mismatch of half of it
+/// is a small explicit residual, and a contact bounce visits 70 entries (294 on the 0.5 N/m
+/// grid, each a matrix exponential of about 5.6 us).
+pub const FINE_TABLE_GRID_FACTOR: f64 = 8.0;
 
 /// Integration settings of the slave side (see [`crate::scenario::SamplingParams`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,6 +167,9 @@ pub struct Integration {
     pub far_field: f64,
     /// Longest step [s], clamped to the period; at most `coarse_substep`: no long steps.
     pub long_substep: f64,
+    /// Tabulated fine step [s] (the local stiffness folded in, redone with explicit fine
+    /// steps at an event); at most `max_substep`: explicit fine steps only.
+    pub fine_table_substep: f64,
 }
 
 impl Integration {
@@ -156,6 +185,7 @@ impl Integration {
             fine_zone: p.fine_zone_m,
             far_field: p.far_field_m,
             long_substep: p.long_substep_s,
+            fine_table_substep: p.fine_table_substep_s,
         }
     }
 }
@@ -205,7 +235,16 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         let n_coarse = n_long * coarse_per_long;
         let h_coarse = t / n_coarse as f64;
         let h_long = t / n_long as f64;
-        let n_fine = (h_coarse / settings.max_substep - 1e-9).ceil().max(1.0) as u32;
+        let tabulated_fine = settings.fine_table_substep.min(h_coarse) > settings.max_substep;
+        let (n_fine_table, fine_per_table) = if tabulated_fine {
+            let n = steps(h_coarse, settings.fine_table_substep.min(h_coarse));
+            (n, steps(h_coarse / n as f64, settings.max_substep))
+        } else {
+            (1, steps(h_coarse, settings.max_substep))
+        };
+        let h_fine_table = h_coarse / n_fine_table as f64;
+        // explicit fine steps per coarse step
+        let n_fine = n_fine_table * fine_per_table;
         let mut s = Self {
             stage,
             cantilever,
@@ -249,6 +288,18 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             long_dt: h_long,
             n_long,
             coarse_per_long,
+            fine_table: tabulated_fine.then(|| {
+                StiffnessTable::new(
+                    a,
+                    b,
+                    Vector4::new(1.0, 0.0, 1.0, 0.0),
+                    h_fine_table,
+                    settings.stiffness_grid * FINE_TABLE_GRID_FACTOR,
+                )
+            }),
+            fine_table_dt: h_fine_table,
+            n_fine_table,
+            fine_per_table,
             settings,
             max_penetration: f64::INFINITY,
         };
@@ -455,7 +506,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         }
         if !done && self.long_table.is_some() {
             for _ in 0..self.n_long {
-                if !self.tabulated_step(true, u, &mut r) {
+                if !self.tabulated_step(Step::Long, u, &mut r) {
                     for _ in 0..self.coarse_per_long {
                         self.coarse_step(u, &mut r);
                     }
@@ -510,12 +561,26 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
     /// stiffness moves by more than the tolerance.
     #[inline]
     fn coarse_step(&mut self, u: f64, r: &mut SampleReport) {
-        if self.tabulated_step(false, u, r) {
+        if self.tabulated_step(Step::Coarse, u, r) {
             return;
         }
+        if self.fine_table.is_some() {
+            for _ in 0..self.n_fine_table {
+                if !self.tabulated_step(Step::Fine, u, r) {
+                    self.explicit_fine(self.fine_per_table, u, r);
+                }
+            }
+        } else {
+            self.explicit_fine(self.n_fine, u, r);
+        }
+    }
+
+    /// `n` explicit fine steps (F_e fully explicit) under the command `u`.
+    #[inline]
+    fn explicit_fine(&mut self, n: u32, u: f64, r: &mut SampleReport) {
         Self::etd2(
             &self.fine,
-            self.n_fine,
+            n,
             self.fine_dt,
             &mut self.state,
             u,
@@ -526,29 +591,32 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         );
     }
 
-    /// One step with the tabulated reference stiffness nearest the local one, coarse or long
-    /// (`long`), kept when smooth (true); false and nothing changed when the step is refused
-    /// beforehand (the ringing could reach the contact edge or the fine zone, the stiffness
-    /// is off the table) or afterwards (the contact state, the meniscus or the law's state
-    /// changed, the step ended in the fine zone, or the stiffness moved beyond the tolerance).
-    /// A long step also counts the stage's ringing about its equilibrium in the excursion and
-    /// checks the stiffness over that excursion, since its ends alone would not see the 5.5
-    /// kHz stage swing the tip inside it.
+    /// Whether a coarse or long step (`kind`) from `z0` (separation `h0`, law force `f_h0`,
+    /// local stiffness `g_local`) under the command `u` may be tried: the ringing cannot reach
+    /// the contact edge (out of contact: the fine zone) within it, and for a long step (with
+    /// tabulated fine steps for a coarse one too) the local stiffness over that ringing stays
+    /// within the tolerance.
     #[inline]
-    fn tabulated_step(&mut self, long: bool, u: f64, r: &mut SampleReport) -> bool {
+    fn room_for(
+        &self,
+        kind: Step,
+        u: f64,
+        z0: Vector4<f64>,
+        h0: f64,
+        f_h0: f64,
+        g_local: f64,
+    ) -> bool {
         let a0 = self.law.contact_separation();
-        let z0 = self.state;
-        let h0 = self.separation_of(&z0);
-        let (f_h0, g_local) = self.law.force_and_gradient(h0);
-        let formed = self.meniscus.formed;
+        let long = kind == Step::Long;
         // The cantilever's ringing about its local equilibrium (amplitude of the linearised
         // tip mode): a coarse step is only taken when that excursion cannot reach the contact
         // edge (out of contact: the fine zone) within the step, since the step's ends alone
         // would not see a bounce of the 150-325 kHz mode inside it.
         let kc = self.cantilever.stiffness;
         let k_eff = kc - g_local;
+        let fm = self.meniscus.force();
         let excursion = if k_eff > 0.0 {
-            let dxi = (kc * z0[2] + f_h0 + self.meniscus.force()) / k_eff;
+            let dxi = (kc * z0[2] + f_h0 + fm) / k_eff;
             (dxi * dxi + z0[3] * z0[3] * self.cantilever.mass / k_eff).sqrt()
         } else {
             f64::INFINITY
@@ -558,7 +626,6 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         } else {
             a0 - h0
         };
-        let fm = self.meniscus.force();
         let excursion = if long {
             let ks = self.stage.gain + self.stage.stiffness;
             let dx = z0[0] - (self.stage.gain * u - f_h0 - fm) / ks;
@@ -571,17 +638,60 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         if excursion >= room {
             return false;
         }
-        if long {
+        // A long step, and with tabulated fine steps a coarse one too, is kept only while the
+        // local stiffness over the ringing stays within the tolerance: a 10 us step over a few
+        // periods of a 325 kHz bounce in contact would run the bounce on one tabulated
+        // stiffness (before issue 14b the coarse steps did, since explicit fine steps cost 40
+        // times more; that error, up to 0.8 % of the peak, was most of the snap-in's
+        // "lottery" in docs/model.md).
+        if long || (kind == Step::Coarse && self.fine_table.is_some()) {
             let tol = self.settings.stiffness_tolerance;
             let moved = |h: f64| (self.law.gradient(h) - g_local).abs() > tol;
             if moved(h0 - excursion) || moved(h0 + excursion) {
                 return false;
             }
         }
-        let (table, dt) = match (long, self.long_table.as_mut()) {
-            (true, Some(t)) => (t, self.long_dt),
-            (true, None) => return false,
-            (false, _) => (&mut self.table, self.coarse_dt),
+        true
+    }
+
+    /// One step with the tabulated reference stiffness nearest the local one, coarse or long
+    /// (`long`), kept when smooth (true); false and nothing changed when the step is refused
+    /// beforehand (the ringing could reach the contact edge or the fine zone, the stiffness
+    /// is off the table) or afterwards (the contact state, the meniscus or the law's state
+    /// changed, the step ended in the fine zone, or the stiffness moved beyond the tolerance).
+    /// A long step also counts the stage's ringing about its equilibrium in the excursion and
+    /// checks the stiffness over that excursion, since its ends alone would not see the 5.5
+    /// kHz stage swing the tip inside it.
+    #[inline]
+    fn tabulated_step(&mut self, kind: Step, u: f64, r: &mut SampleReport) -> bool {
+        let a0 = self.law.contact_separation();
+        let z0 = self.state;
+        let h0 = self.separation_of(&z0);
+        let (f_h0, g_local) = self.law.force_and_gradient(h0);
+        let formed = self.meniscus.formed;
+        let fm = self.meniscus.force();
+        // A tabulated fine step is far shorter than the tip mode's half period: its ends see
+        // a bounce, and it neither needs room nor avoids the fine zone.
+        let fine = kind == Step::Fine;
+        // With tabulated fine steps, long steps are taken in contact only: out of contact, in
+        // the near field before the snap-in, they moved its instant (the snap-in sample 2.4 %
+        // of the peak off the run 10x finer, docs/model.md), and coarse steps there are few.
+        if kind == Step::Long && h0 > a0 && self.fine_table.is_some() {
+            return false;
+        }
+        if !fine && !self.room_for(kind, u, z0, h0, f_h0, g_local) {
+            return false;
+        }
+        let (table, dt) = match kind {
+            Step::Long => match self.long_table.as_mut() {
+                Some(t) => (t, self.long_dt),
+                None => return false,
+            },
+            Step::Fine => match self.fine_table.as_mut() {
+                Some(t) => (t, self.fine_table_dt),
+                None => return false,
+            },
+            Step::Coarse => (&mut self.table, self.coarse_dt),
         };
         if let Some((i, g)) = table.index(g_local) {
             let d = table.get(i, g);
@@ -592,7 +702,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             let h1 = sep(&z1);
             let (f_h1, g_h1) = self.law.force_and_gradient(h1);
             let smooth = (h0 <= a0) == (h1 <= a0)
-                && !(h1 > a0 && h1 - a0 < self.settings.fine_zone)
+                && (fine || !(h1 > a0 && h1 - a0 < self.settings.fine_zone))
                 && (g_h1 - g_local).abs() <= self.settings.stiffness_tolerance
                 && !self.law.event_at(h1);
             let mut m = self.meniscus;
@@ -692,6 +802,7 @@ mod tests {
             fine_zone: 0.0,
             far_field: f64::INFINITY,
             long_substep: 0.0,
+            fine_table_substep: 0.0,
         }
     }
 
@@ -788,6 +899,47 @@ mod tests {
         });
         eprintln!("far-field x_s error: {new:e} m (before issue 14 {old:e} m), ringing {ring:e} m");
         assert!(old > 0.3e-12, "before issue 14: {old:e} m");
+    }
+
+    /// Through the snap-in and its bounce (the `convergence` example's staircase, 15 nm/s from
+    /// 9 nm, 1 kHz), the default tabulated fine steps stay within 0.2 % of 180.7 nN (the
+    /// staircase's peak force) of fine steps of 5 ns everywhere, with fewer sub-steps than the
+    /// explicit fine steps of before issue 14b, which were 0.8 % off there (docs/model.md).
+    #[test]
+    fn tabulated_fine_steps_follow_the_snap_in() {
+        let s = Scenario::default();
+        let base = Integration::from_scenario(&s);
+        assert_eq!(base.fine_table_substep, FINE_TABLE_SUBSTEP_S);
+        let run = |set: Integration| {
+            let mut sl = with(&s, set);
+            let u = |k: usize| 9e-9 + 15e-9 * k as f64 * set.period;
+            sl.settle(u(0));
+            let (mut f, mut steps) = (vec![], 0);
+            for k in 0..60 {
+                let r = sl.advance(u(k)).unwrap();
+                f.push(r.tip_force);
+                steps += r.substeps;
+            }
+            assert!(sl.separation() < sl.law_contact_separation(), "in contact");
+            (f, steps)
+        };
+        let (reference, _) = run(fine_everywhere(base.period, 5e-9));
+        let worst = |f: &[f64]| {
+            f.iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs() / 180.7e-9)
+                .fold(0.0f64, f64::max)
+        };
+        let (tabulated, n_tab) = run(base);
+        let (explicit, n_exp) = run(Integration {
+            fine_table_substep: 0.0,
+            ..base
+        });
+        let (e_tab, e_exp) = (worst(&tabulated), worst(&explicit));
+        eprintln!("tabulated {e_tab:e} ({n_tab} sub-steps), explicit {e_exp:e} ({n_exp})");
+        assert!(e_tab < 2e-3, "tabulated fine steps: {e_tab:e}");
+        assert!(e_exp > 4e-3, "explicit fine steps: {e_exp:e}");
+        assert!(n_tab < n_exp, "{n_tab} sub-steps against {n_exp}");
     }
 
     /// Static slave gain K / (K + k_p) in free motion.
