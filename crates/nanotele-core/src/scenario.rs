@@ -416,11 +416,13 @@ section! {
         /// period: smooth motion takes steps this long (their linear part with the tabulated
         /// local tip-sample stiffness folded in); a step where something happens falls back to
         /// coarse and fine sub-steps; the far field then also folds in the van der Waals
-        /// stiffness. Opt-in: 100 us (`physics::slave::LONG_SUBSTEP_S`) makes a contact sample
-        /// about 9 times cheaper, but its RMS force error over the whole default run is 1.0e-4
-        /// of the peak against 6.1e-5 (convergence study in `docs/model.md`), so the default
-        /// stays 0: anything up to `coarse_substep_s` selects coarse sub-steps only and the far
-        /// field with the force fully explicit, the integrator the paper's numbers were checked with.
+        /// stiffness; with tabulated fine steps (`fine_table_substep_s`) long steps are taken in
+        /// contact only. Opt-in: 100 us (`physics::slave::LONG_SUBSTEP_S`) makes a contact
+        /// sample about 9 times cheaper; its median RMS force error over the whole default run
+        /// is 4.2e-5 of the peak with the tabulated fine steps, 2.6e-5 without long steps
+        /// (convergence study in `docs/model.md`). The default stays 0: anything up to
+        /// `coarse_substep_s` selects coarse sub-steps only and the far field with the force
+        /// fully explicit, as when the paper's numbers were checked.
         pub long_substep_s: f64 = 0.0, allowed Between(0.0, 1.0);
         /// Tabulated fine step of the slave side [s] (issue 14b): where a coarse sub-step is
         /// redone finely, it is redone with steps this long whose linear part contains the

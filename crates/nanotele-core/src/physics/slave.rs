@@ -18,11 +18,16 @@
 //! - otherwise coarse sub-steps (`coarse_substep_s`) with the tabulated stiffness, the same
 //!   tests at their ends;
 //! - events (the contact state changes, or the local stiffness moves by more than
-//!   `stiffness_tolerance_n_per_m` within a coarse step): that coarse step is redone with fine
-//!   sub-steps (`max_substep_s`) and the force fully explicit.
+//!   `stiffness_tolerance_n_per_m` within a coarse step): that coarse step is redone with
+//!   tabulated fine steps (`fine_table_substep_s`, the local stiffness folded in from a table of
+//!   their own), each redone with explicit fine sub-steps (`max_substep_s`, the force fully
+//!   explicit) when something happens in it. With tabulated fine steps a coarse step also needs
+//!   the stiffness over the tip's ringing within the tolerance, and long steps are taken in
+//!   contact only.
 //!
-//! `long_substep_s <= coarse_substep_s` selects the integrator before issue 14 (no long steps,
-//! the far field one step with the force fully explicit), kept for comparison.
+//! `long_substep_s <= coarse_substep_s` selects no long steps (the far field one step with the
+//! force fully explicit), `fine_table_substep_s <= max_substep_s` explicit fine steps only;
+//! both together are the integrator before issue 14, kept for comparison.
 
 use super::{
     cantilever::Cantilever,
@@ -135,8 +140,9 @@ pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
 }
 
 /// The long step measured in `docs/model.md` [s] (`sampling.long_substep_s`, opt-in): a
-/// contact sample about 9 times cheaper at an RMS force error 1.0e-4 of the peak over the
-/// default run (6.1e-5 without).
+/// contact sample about 9 times cheaper; with the tabulated fine steps (long steps in contact
+/// only) the default run's median RMS force error outside the samples beyond 0.5 % is 4.2e-5
+/// of the peak (2.6e-5 without long steps, 7.3e-5 before issue 14b).
 pub const LONG_SUBSTEP_S: f64 = 100e-6;
 
 /// The tabulated fine step measured in `docs/model.md` [s] (`sampling.fine_table_substep_s`).
