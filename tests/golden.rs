@@ -67,19 +67,19 @@ fn default_runs_are_bit_identical_across_runs_threads_and_the_refactor() {
     let cases: [(&[&str], &str); 8] = [
         (
             &[],
-            "985230c796134d78ffec826149ae036da409e2664968c3bcab5a3a27c1455a33",
+            "93c70b61d24af57922990d08821cc2904824a1aadd00099692c377f42d324a08",
         ),
         (
             &[PAPER_1GPA],
-            "570b92deec7e60cb1d23609e66d892a1cb8ebcd0774930679302a8aef82dd2f8",
+            "90ead2e7651774bfb93c14f8cc8bf65c44d3d8733622ad1fbbf663f299121d23",
         ),
         (
             &["--set", LONG],
-            "10c7ee9b2c7c0d0fe4cd617f12f9915c013dafd06d5b3b67fe1e5cbdaf0d9d8e",
+            "7a47cdb0fdd54c37840906a3000494fd18fc61b7c145d391ab6eef726e29a7fe",
         ),
         (
             &[PAPER_1GPA, "--set", LONG],
-            "7c5332b1eae10c67d2088665640d8f5fb8ce2756d7ad4eb74ddda78bf7752208",
+            "9991e0834ce0fe058dbff00ab8cb029928490e5fd797132db9b8d6525a5c6099",
         ),
         (
             &["--set", OLD_FINE],

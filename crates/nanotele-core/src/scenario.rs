@@ -426,8 +426,9 @@ section! {
         pub long_substep_s: f64 = 0.0, allowed Between(0.0, 1.0);
         /// Tabulated fine step of the slave side [s] (issue 14b): where a coarse sub-step is
         /// redone finely, it is redone with steps this long whose linear part contains the
-        /// tabulated local tip-sample stiffness (as the coarse steps do), each redone with
-        /// `max_substep_s` steps and the force fully explicit when something happens in it
+        /// tabulated local tip-sample stiffness (as the coarse steps do), each redone as two
+        /// such half steps, and a refused half step with `max_substep_s` steps and the force
+        /// fully explicit, when something happens in it
         /// (the contact state, the meniscus or the law's state changes, or the stiffness moves
         /// by more than `stiffness_tolerance_n_per_m`); a coarse step is then also refused
         /// while the stiffness over the tip's ringing moves by more than that. Our default

@@ -20,8 +20,9 @@
 //! - events (the contact state changes, or the local stiffness moves by more than
 //!   `stiffness_tolerance_n_per_m` within a coarse step): that coarse step is redone with
 //!   tabulated fine steps (`fine_table_substep_s`, the local stiffness folded in from a table of
-//!   their own), each redone with explicit fine sub-steps (`max_substep_s`, the force fully
-//!   explicit) when something happens in it. With tabulated fine steps a coarse step also needs
+//!   their own), each redone as two tabulated half steps when something happens in it, and
+//!   a refused half step with explicit fine sub-steps (`max_substep_s`, the force fully
+//!   explicit). With tabulated fine steps a coarse step also needs
 //!   the stiffness over the tip's ringing within the tolerance, and long steps are taken in
 //!   contact only.
 //!
@@ -80,6 +81,8 @@ enum Step {
     Coarse,
     /// A tabulated fine step (`fine_table_substep_s`).
     Fine,
+    /// Half a tabulated fine step, where a whole one was refused.
+    Half,
 }
 
 /// What happened inside one sample.
@@ -135,6 +138,10 @@ pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
     fine_table_dt: f64,
     n_fine_table: u32,
     fine_per_table: u32,
+    /// Half steps of a refused tabulated fine step, each redone with half the explicit fine
+    /// steps when refused in turn (None without tabulated fine steps or with an odd number of
+    /// explicit fine steps per tabulated one).
+    half_table: Option<StiffnessTable<4>>,
     settings: Integration,
     max_penetration: f64,
 }
@@ -306,6 +313,15 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             fine_table_dt: h_fine_table,
             n_fine_table,
             fine_per_table,
+            half_table: (tabulated_fine && fine_per_table % 2 == 0).then(|| {
+                StiffnessTable::new(
+                    a,
+                    b,
+                    Vector4::new(1.0, 0.0, 1.0, 0.0),
+                    h_fine_table / 2.0,
+                    settings.stiffness_grid * FINE_TABLE_GRID_FACTOR,
+                )
+            }),
             settings,
             max_penetration: f64::INFINITY,
         };
@@ -572,7 +588,16 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         }
         if self.fine_table.is_some() {
             for _ in 0..self.n_fine_table {
-                if !self.tabulated_step(Step::Fine, u, r) {
+                if self.tabulated_step(Step::Fine, u, r) {
+                    continue;
+                }
+                if self.half_table.is_some() {
+                    for _ in 0..2 {
+                        if !self.tabulated_step(Step::Half, u, r) {
+                            self.explicit_fine(self.fine_per_table / 2, u, r);
+                        }
+                    }
+                } else {
                     self.explicit_fine(self.fine_per_table, u, r);
                 }
             }
@@ -678,7 +703,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         let fm = self.meniscus.force();
         // A tabulated fine step is far shorter than the tip mode's half period: its ends see
         // a bounce, and it neither needs room nor avoids the fine zone.
-        let fine = kind == Step::Fine;
+        let fine = matches!(kind, Step::Fine | Step::Half);
         // With tabulated fine steps, long steps are taken in contact only: out of contact, in
         // the near field before the snap-in, they moved its instant (the snap-in sample 2.4 %
         // of the peak off the run 10x finer, docs/model.md), and coarse steps there are few.
@@ -695,6 +720,10 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             },
             Step::Fine => match self.fine_table.as_mut() {
                 Some(t) => (t, self.fine_table_dt),
+                None => return false,
+            },
+            Step::Half => match self.half_table.as_mut() {
+                Some(t) => (t, 0.5 * self.fine_table_dt),
                 None => return false,
             },
             Step::Coarse => (&mut self.table, self.coarse_dt),
