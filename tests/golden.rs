@@ -51,50 +51,51 @@ fn run_digest(args: &[&str], threads: usize) -> (String, String) {
 
 #[test]
 fn default_runs_are_bit_identical_across_runs_threads_and_the_refactor() {
-    // Issue 14b made the tabulated fine steps (`sampling.fine_table_substep_s = 250e-9`) the
-    // default, which changes every run's numbers from the first fine step on (the snap-in):
-    // the new defaults' digests are recorded from branch i14e. With
-    // `sampling.fine_table_substep_s=0` (the explicit fine steps before issue 14b) the first 21
-    // columns still give the bytes recorded from 3d46cd7 (the columns issue 17 appended are
-    // not in those digests), and issue 14's opt-in long steps (`sampling.long_substep_s=1e-4`,
-    // the far field with the van der Waals stiffness folded in) those recorded from i14b's
-    // 2d78682; with the tabulated fine steps the long steps have digests recorded from i14e.
-    // So a change to any of the integrators shows here. The whole file, new columns included,
-    // is the same on every thread count.
+    // Issue 14b made the tabulated fine steps (`sampling.fine_table_substep_s = 250e-9`) and the
+    // long steps in contact (`sampling.long_substep_s = 1e-4`, the far field with the van der
+    // Waals stiffness folded in) the default, which changes every run's numbers from the first
+    // contact on: the new defaults' digests were recorded from branch i14e (where they were the
+    // tabulated fine steps with the opt-in long steps). With `sampling.long_substep_s=0` and
+    // `sampling.fine_table_substep_s=0` (the integrator before issue 14) the first 21 columns
+    // still give the bytes recorded from 3d46cd7 (the columns issue 17 appended are not in
+    // those digests); with the explicit fine steps and the long steps, those recorded from
+    // i14b's 2d78682; with the tabulated fine steps and no long steps, those recorded from
+    // i14e. So a change to any of the integrators shows here. The whole file, new columns
+    // included, is the same on every thread count.
     const OLD_FINE: &str = "sampling.fine_table_substep_s=0";
-    const LONG: &str = "sampling.long_substep_s=1e-4";
+    const NO_LONG: &str = "sampling.long_substep_s=0";
     const PAPER_1GPA: &str = "scenarios/paper-1gpa.toml";
     let cases: [(&[&str], &str); 8] = [
         (
             &[],
-            "93c70b61d24af57922990d08821cc2904824a1aadd00099692c377f42d324a08",
-        ),
-        (
-            &[PAPER_1GPA],
-            "90ead2e7651774bfb93c14f8cc8bf65c44d3d8733622ad1fbbf663f299121d23",
-        ),
-        (
-            &["--set", LONG],
             "7a47cdb0fdd54c37840906a3000494fd18fc61b7c145d391ab6eef726e29a7fe",
         ),
         (
-            &[PAPER_1GPA, "--set", LONG],
+            &[PAPER_1GPA],
             "9991e0834ce0fe058dbff00ab8cb029928490e5fd797132db9b8d6525a5c6099",
         ),
         (
-            &["--set", OLD_FINE],
+            &["--set", NO_LONG],
+            "93c70b61d24af57922990d08821cc2904824a1aadd00099692c377f42d324a08",
+        ),
+        (
+            &[PAPER_1GPA, "--set", NO_LONG],
+            "90ead2e7651774bfb93c14f8cc8bf65c44d3d8733622ad1fbbf663f299121d23",
+        ),
+        (
+            &["--set", NO_LONG, "--set", OLD_FINE],
             "b6174a1de501036c1b810267747dac93e9d26d40509cc03113101ef305635f09",
         ),
         (
-            &[PAPER_1GPA, "--set", OLD_FINE],
+            &[PAPER_1GPA, "--set", NO_LONG, "--set", OLD_FINE],
             "4e9560fafc827bb3f4a480d8b8a61f253e9fc7a3a76e44a87cfc9fe2fc38dfbc",
         ),
         (
-            &["--set", LONG, "--set", OLD_FINE],
+            &["--set", OLD_FINE],
             "ee9880a6fd30d4c9118071aecd6dcbaea2da7e91c9e4a1bea7adf72614161a18",
         ),
         (
-            &[PAPER_1GPA, "--set", LONG, "--set", OLD_FINE],
+            &[PAPER_1GPA, "--set", OLD_FINE],
             "47101ec9c0d8f815fb5bc7b130a93c952f6176a8c081faccf412563d83e2a59d",
         ),
     ];

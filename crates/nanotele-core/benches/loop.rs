@@ -3,8 +3,9 @@
 //! - one 1 ms sample of the slave side in free motion (far field) and in contact, and in
 //!   contact with each force law of `tip_sample.model`;
 //! - the whole default 3 s run (3000 samples) on E = 10 GPa;
-//! - the same contact sample and whole run with the opt-in long steps of issue 14
-//!   (`sampling.long_substep_s = 100e-6`) beside the default (coarse sub-steps only), in the same run;
+//! - the same contact sample and whole run with the long steps of issue 14
+//!   (`sampling.long_substep_s = 100e-6`, the default since issue 14b) beside coarse sub-steps
+//!   only (`sampling.long_substep_s = 0`), in the same run;
 //! - the snap-in (five samples of a 15 nm/s staircase approach), the contact sample and the
 //!   whole runs with the default tabulated fine steps of issue 14b beside the explicit fine
 //!   steps of before (`sampling.fine_table_substep_s = 0`), in the same run.
@@ -28,14 +29,17 @@ fn slave_sample_free_motion(bencher: divan::Bencher) {
 }
 
 /// A slave side pressed about 2 nm into the 10 GPa sample (a default-run state), with the
-/// opt-in long steps (`long`), the default coarse sub-steps (`coarse`), and each with the
-/// explicit fine steps of before issue 14b (`sampling.fine_table_substep_s = 0`).
+/// default long steps (`long`), coarse sub-steps only (`coarse`, `sampling.long_substep_s =
+/// 0`), and each with the explicit fine steps of before issue 14b
+/// (`sampling.fine_table_substep_s = 0`).
 #[divan::bench(args = ["long", "coarse", "long-explicit-fine", "coarse-explicit-fine"])]
 fn slave_sample_in_contact(bencher: divan::Bencher, integrator: &str) {
     let mut s = Scenario::default();
-    if integrator.starts_with("long") {
-        s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
-    }
+    s.sampling.long_substep_s = if integrator.starts_with("long") {
+        nanotele_core::physics::slave::LONG_SUBSTEP_S
+    } else {
+        0.0
+    };
     if integrator.ends_with("explicit-fine") {
         s.sampling.fine_table_substep_s = 0.0;
     }
@@ -108,22 +112,23 @@ fn slave_snap_in_5_samples(bencher: divan::Bencher, integrator: &str) {
         });
 }
 
-/// The whole default run: 3 s of the indentation task at 1 kHz.
+/// The whole default run: 3 s of the indentation task at 1 kHz (since issue 14b: tabulated
+/// fine steps and long steps in contact).
 #[divan::bench(sample_count = 20)]
 fn default_run_3_s() -> usize {
     run_indentation(&Scenario::default()).rows.len()
 }
 
-/// The whole default run with the opt-in long steps (`sampling.long_substep_s = 100e-6`).
+/// The whole default run without long steps (`sampling.long_substep_s = 0`).
 #[divan::bench(sample_count = 20)]
-fn default_run_3_s_long_steps() -> usize {
+fn default_run_3_s_no_long_steps() -> usize {
     let mut s = Scenario::default();
-    s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    s.sampling.long_substep_s = 0.0;
     run_indentation(&s).rows.len()
 }
 
-/// The whole default run with the explicit fine steps of before issue 14b
-/// (`sampling.fine_table_substep_s = 0`).
+/// The whole default run with the long steps and the explicit fine steps of before issue 14b
+/// (`sampling.fine_table_substep_s = 0`; the opt-in long steps of issue 14).
 #[divan::bench(sample_count = 20)]
 fn default_run_3_s_explicit_fine() -> usize {
     let mut s = Scenario::default();
@@ -131,12 +136,12 @@ fn default_run_3_s_explicit_fine() -> usize {
     run_indentation(&s).rows.len()
 }
 
-/// The whole default run with the opt-in long steps and the explicit fine steps of before
-/// issue 14b.
+/// The whole default run with the integrator before issue 14 (no long steps, explicit fine
+/// steps): the baseline of issue 14's speed aims.
 #[divan::bench(sample_count = 20)]
-fn default_run_3_s_long_steps_explicit_fine() -> usize {
+fn default_run_3_s_before_issue_14() -> usize {
     let mut s = Scenario::default();
-    s.sampling.long_substep_s = nanotele_core::physics::slave::LONG_SUBSTEP_S;
+    s.sampling.long_substep_s = 0.0;
     s.sampling.fine_table_substep_s = 0.0;
     run_indentation(&s).rows.len()
 }

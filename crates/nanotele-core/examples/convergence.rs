@@ -7,14 +7,16 @@
 //! classical RK4 at 1 ns over the snap-in window).
 //!
 //! The whole default 3 s run (closed loop: operator, device, encoder) is compared with the
-//! same run ten times finer, for the default integrator and the opt-in long steps; and, since
+//! same run ten times finer, for each integrator (the default since issue 14b: tabulated fine steps and long steps in contact); and, since
 //! the closed loop carries the snap-in's phase lottery into the rest of the run, each of the
 //! two again with its coarse or fine step shortened by 1-3 % (a different draw of that lottery
 //! at the same accuracy): the spread of "rms rest" over those draws is what a single run's
 //! value means.
 //!
 //! Run: `cargo run --release --example convergence` (everything, a few minutes), or
-//! `cargo run --release --example convergence -- whole-run` (only the whole-run rows and the draws).
+//! `cargo run --release --example convergence -- whole-run [NAME] [--scenario FILE]` (only the
+//! whole-run rows and the draws; NAME filters the integrators, FILE replaces the default
+//! scenario, e.g. `scenarios/paper-1gpa.toml`).
 
 use nanotele_core::integrate::rk4_step;
 use nanotele_core::physics::slave::{Integration, SlaveSide};
@@ -137,7 +139,10 @@ fn whole_run(name: &str, s0: &Scenario) -> (f64, f64, f64) {
 /// both ways. `whole-run NAME` runs only the integrators whose name contains NAME.
 fn whole_runs() {
     let mut rows = vec![];
-    let only: Option<String> = std::env::args().skip_while(|a| a != "whole-run").nth(1);
+    let only: Option<String> = std::env::args()
+        .skip_while(|a| a != "whole-run")
+        .nth(1)
+        .filter(|a| !a.starts_with("--"));
     let long = nanotele_core::physics::slave::LONG_SUBSTEP_S;
     let tab = nanotele_core::physics::slave::FINE_TABLE_SUBSTEP_S;
     let (old, new) = ([0.99, 0.98, 0.97], [0.99, 0.97, 0.95]);
@@ -153,7 +158,7 @@ fn whole_runs() {
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
         }
-        let mut s0 = Scenario::default();
+        let mut s0 = base_scenario();
         s0.sampling.long_substep_s = long;
         s0.sampling.fine_table_substep_s = fine_table;
         let mut rest = vec![whole_run(&format!("{name}: 3 s run vs 10x finer"), &s0)];
@@ -193,6 +198,16 @@ fn whole_runs() {
             "",
             stats(draws.iter().map(|d| d.2).collect())
         );
+    }
+}
+
+/// The whole-run rows' scenario: the default, or the file after `--scenario` (e.g.
+/// `scenarios/paper-1gpa.toml`); its integration settings are replaced row by row.
+fn base_scenario() -> Scenario {
+    let file = std::env::args().skip_while(|a| a != "--scenario").nth(1);
+    match file {
+        Some(f) => Scenario::from_file(std::path::Path::new(&f)).expect("a valid scenario file"),
+        None => Scenario::default(),
     }
 }
 

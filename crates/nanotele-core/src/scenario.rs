@@ -417,13 +417,14 @@ section! {
         /// local tip-sample stiffness folded in); a step where something happens falls back to
         /// coarse and fine sub-steps; the far field then also folds in the van der Waals
         /// stiffness; with tabulated fine steps (`fine_table_substep_s`) long steps are taken in
-        /// contact only. Opt-in: 100 us (`physics::slave::LONG_SUBSTEP_S`) makes a contact
-        /// sample about 9 times cheaper; its median RMS force error over the whole default run
-        /// is 4.2e-5 of the peak with the tabulated fine steps, 2.6e-5 without long steps
-        /// (convergence study in `docs/model.md`). The default stays 0: anything up to
-        /// `coarse_substep_s` selects coarse sub-steps only and the far field with the force
-        /// fully explicit, as when the paper's numbers were checked.
-        pub long_substep_s: f64 = 0.0, allowed Between(0.0, 1.0);
+        /// contact only. Our default 100 us (`physics::slave::LONG_SUBSTEP_S`, since issue 14b):
+        /// a contact sample about 9 times cheaper; with the tabulated fine steps its median RMS
+        /// force error over the whole default run is 4.3e-5 of the peak and no sample is beyond
+        /// 0.5 % (2e-5 without long steps, 7.3e-5 and 3 samples beyond for the integrator before
+        /// issue 14; convergence study in `docs/model.md`). Anything up to `coarse_substep_s`
+        /// (e.g. 0) selects coarse sub-steps only and the far field with the force fully
+        /// explicit, as when the paper's numbers were checked.
+        pub long_substep_s: f64 = 1e-4, allowed Between(0.0, 1.0);
         /// Tabulated fine step of the slave side [s] (issue 14b): where a coarse sub-step is
         /// redone finely, it is redone with steps this long whose linear part contains the
         /// tabulated local tip-sample stiffness (as the coarse steps do), each redone as two

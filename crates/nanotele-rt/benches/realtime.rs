@@ -64,15 +64,12 @@ fn safety_step(bencher: divan::Bencher) {
     });
 }
 
-/// One period in contact at 10 kHz with the opt-in long steps of the slave side
-/// (`sampling.long_substep_s = 100e-6`), beside `engine_period_in_contact` (the default) in the same run.
+/// One period in contact at 10 kHz without the long steps of the slave side
+/// (`sampling.long_substep_s = 0`), beside `engine_period_in_contact` (the default, long steps
+/// since issue 14b) in the same run.
 #[divan::bench(sample_count = 100, sample_size = 100)]
-fn engine_period_in_contact_long_steps(bencher: divan::Bencher) {
-    let (mut e, mut k, x) = engine_at_with(
-        10000.0,
-        0.029,
-        nanotele_core::physics::slave::LONG_SUBSTEP_S,
-    );
+fn engine_period_in_contact_no_long_steps(bencher: divan::Bencher) {
+    let (mut e, mut k, x) = engine_at_with(10000.0, 0.029, 0.0);
     assert!(e.haptic_loop().env.penetration() > 0.0);
     bencher.bench_local(|| {
         let xx = x + 1e-5 * (k % 2) as f64;

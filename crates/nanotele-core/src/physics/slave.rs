@@ -146,10 +146,10 @@ pub struct SlaveSide<L: TipSampleForce + Clone = ContactLaw> {
     max_penetration: f64,
 }
 
-/// The long step measured in `docs/model.md` [s] (`sampling.long_substep_s`, opt-in): a
-/// contact sample about 9 times cheaper; with the tabulated fine steps (long steps in contact
-/// only) the default run's median RMS force error outside the samples beyond 0.5 % is 4.2e-5
-/// of the peak (2.6e-5 without long steps, 7.3e-5 before issue 14b).
+/// The long step measured in `docs/model.md` [s] (`sampling.long_substep_s`, the default since
+/// issue 14b): a contact sample about 9 times cheaper; with the tabulated fine steps (long
+/// steps in contact only) the default run's median RMS force error outside the samples beyond
+/// 0.5 % is 4.3e-5 of the peak (1.9e-5 without long steps, 7.3e-5 before issue 14).
 pub const LONG_SUBSTEP_S: f64 = 100e-6;
 
 /// The tabulated fine step measured in `docs/model.md` [s] (`sampling.fine_table_substep_s`).
