@@ -88,6 +88,13 @@ fn eval_2_inputs(bencher: Bencher, hidden: usize) {
     bencher.bench_local(|| m.eval(black_box(&[4.9e-9, 1.0e-9])));
 }
 
+/// The same by the kernel before issue 14 (auto-vectorised), the baseline in the same run.
+#[divan::bench(args = [1, 10, 20], sample_size = 1000)]
+fn eval_2_inputs_baseline(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval_baseline(black_box(&[4.9e-9, 1.0e-9])));
+}
+
 /// One evaluation with the input gradient, 2 inputs; 0 hidden neurons is not a network, so
 /// the smallest width (1) separates the fixed cost from the cost per neuron. Many calls per
 /// sample: a single call is near the timer's precision.

@@ -504,6 +504,272 @@ mod avx512 {
     }
 }
 
+/// The single-hidden-layer pass in AVX2 intrinsics (without FMA), for CPUs without AVX-512F:
+/// each block of 8 neurons and each partial-sum array is two 4-lane registers (lanes 0-3 and
+/// 4-7), every operation done on both halves.
+///
+/// Why: on AVX2 the portable [`packed_pass`] with the input gradient is compiled as badly as on
+/// AVX-512F (the inputs paired instead of the lanes, `1 - a^2` through scalar registers). Here,
+/// as in module `avx512`, every operation of [`tansig`], of the sums and of the gradient is the
+/// same IEEE operation on the same operands in the same order as the portable code (no FMA
+/// even though the CPUs with AVX2 have it, min as the portable clamp, abs and copysign by bit
+/// masks, the partial sums reduced by [`reduce`]): the same bits (tests
+/// `avx2_tansig_equals_portable_bitwise`, `avx2_pass_equals_portable_bitwise`).
+#[cfg(target_arch = "x86_64")]
+#[rustversion::since(1.87)]
+// compiled only from 1.87 on (safe intrinsics in `target_feature` functions), so the
+// workspace's MSRV of 1.85 holds
+#[allow(clippy::incompatible_msrv)]
+mod avx2 {
+    use super::{LANES, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
+    use std::arch::x86_64::*;
+
+    /// 8 lanes as two AVX registers: lanes 0-3, lanes 4-7.
+    #[derive(Clone, Copy)]
+    struct V(__m256d, __m256d);
+
+    /// 8 values from a slice of at least 8.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load(s: &[f64]) -> V {
+        let s: &[f64; LANES] = s[..LANES].try_into().expect("8 lanes");
+        // SAFETY: `s` holds 8 f64; each unaligned load reads 4 of them (32 bytes), the second
+        // from the fifth on.
+        unsafe {
+            V(
+                _mm256_loadu_pd(s.as_ptr()),
+                _mm256_loadu_pd(s.as_ptr().add(4)),
+            )
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(v: V) -> [f64; LANES] {
+        let mut out = [0.0; LANES];
+        // SAFETY: `out` holds 8 f64; each unaligned store writes 4 of them (32 bytes).
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), v.0);
+            _mm256_storeu_pd(out.as_mut_ptr().add(4), v.1);
+        }
+        out
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn splat(x: f64) -> V {
+        V(_mm256_set1_pd(x), _mm256_set1_pd(x))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn zero() -> V {
+        V(_mm256_setzero_pd(), _mm256_setzero_pd())
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add(a: V, b: V) -> V {
+        V(_mm256_add_pd(a.0, b.0), _mm256_add_pd(a.1, b.1))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sub(a: V, b: V) -> V {
+        V(_mm256_sub_pd(a.0, b.0), _mm256_sub_pd(a.1, b.1))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mul(a: V, b: V) -> V {
+        V(_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1))
+    }
+
+    /// [`tansig8`] on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn tansig_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        store(tansig8(load(x)))
+    }
+
+    /// `c0 + r c1`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lin(r: V, c0: f64, c1: f64) -> V {
+        add(splat(c0), mul(r, splat(c1)))
+    }
+
+    /// The bits of `a` where `mask` has none, then or the bits of `b` where it has them.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn select_bits(mask: V, a: V, b: V) -> V {
+        V(
+            _mm256_or_pd(_mm256_andnot_pd(mask.0, a.0), _mm256_and_pd(mask.0, b.0)),
+            _mm256_or_pd(_mm256_andnot_pd(mask.1, a.1), _mm256_and_pd(mask.1, b.1)),
+        )
+    }
+
+    /// 2^k from the low bits of `s`: (bits of s + 1023) << 52, wrapping, as the portable code.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn two_k(s: __m256d) -> __m256d {
+        let bits = _mm256_add_epi64(_mm256_castpd_si256(s), _mm256_set1_epi64x(1023));
+        _mm256_castsi256_pd(_mm256_slli_epi64::<52>(bits))
+    }
+
+    /// [`super::tansig`] on 8 lanes, operation for operation (both halves step by step, so
+    /// that their chains interleave).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn tansig8(n: V) -> V {
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
+        const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+        const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+        let sign = splat(-0.0);
+        // |n|: the bits of n without the sign bit
+        let a = select_bits(sign, n, zero());
+        // `if a > 20 { 20 } else { a }`: min(20, a) is a unless 20 < a (NaN gives a)
+        let a = V(
+            _mm256_min_pd(_mm256_set1_pd(20.0), a.0),
+            _mm256_min_pd(_mm256_set1_pd(20.0), a.1),
+        );
+        let y = mul(splat(-2.0), a);
+        // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
+        // (the factor -2 is exact on either side), so the same bits, one multiplication less
+        // in the dependency chain
+        let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
+        let k = sub(s, splat(MAGIC));
+        let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
+        let r2 = mul(r, r);
+        let r4 = mul(r2, r2);
+        let r8 = mul(r4, r4);
+        let q0 = add(splat(1.0), r);
+        let q1 = lin(r, 1.0 / 2.0, 1.0 / 6.0);
+        let q2 = lin(r, 1.0 / 24.0, 1.0 / 120.0);
+        let q3 = lin(r, 1.0 / 720.0, 1.0 / 5_040.0);
+        let q4 = lin(r, 1.0 / 40_320.0, 1.0 / 362_880.0);
+        let q5 = lin(r, 1.0 / 3_628_800.0, 1.0 / 39_916_800.0);
+        let q6 = lin(r, 1.0 / 479_001_600.0, 1.0 / 6_227_020_800.0);
+        let s0 = add(q0, mul(r2, q1));
+        let s1 = add(q2, mul(r2, q3));
+        let s2 = add(q4, mul(r2, q5));
+        let t0 = add(s0, mul(r4, s1));
+        let t1 = add(s2, mul(r4, q6));
+        let p = add(t0, mul(r8, t1));
+        let e = mul(p, V(two_k(s.0), two_k(s.1)));
+        let one = splat(1.0);
+        let (num, den) = (sub(one, e), add(one, e));
+        let t = V(_mm256_div_pd(num.0, den.0), _mm256_div_pd(num.1, den.1));
+        // copysign(t, n): the magnitude bits of t, the sign bit of n
+        select_bits(sign, t, n)
+    }
+
+    /// [`single_layer_avx2`] if the CPU has AVX2, else None.
+    #[inline(always)]
+    pub(super) fn single_layer<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            Some(unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) })
+        } else {
+            None
+        }
+    }
+
+    /// [`super::single_layer`] with [`packed_pass`], operation for operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn single_layer_avx2<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        let n = if N < MAX_INPUTS { N } else { x.len() };
+        let mut u = [0.0; N];
+        for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
+            *ui = c.forward(xi);
+        }
+        let (y, g) = packed_pass::<GRAD, N>(packed, n, &u);
+        let mut grad = [0.0; N];
+        if GRAD {
+            let out_slope = output_norm.inverse_slope();
+            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
+                *gp = gn * (out_slope * c.forward_slope());
+            }
+        }
+        (output_norm.inverse(y), grad)
+    }
+
+    /// [`super::packed_pass`] without the parameter gradient.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn packed_pass<const IN_GRAD: bool, const N: usize>(
+        packed: &[f64],
+        n: usize,
+        u: &[f64; N],
+    ) -> (f64, [f64; N]) {
+        let n = if N < MAX_INPUTS { N } else { n };
+        let stride = (n + 2) * LANES;
+        let (blocks, b_out) = packed.split_at(packed.len() - 1);
+        let mut ub = [zero(); N];
+        for (b, &x) in ub.iter_mut().zip(u) {
+            *b = splat(x);
+        }
+        let mut acc = zero();
+        let mut gacc = [zero(); N];
+        let one = splat(1.0);
+        for blk in blocks.chunks_exact(stride) {
+            let mut a = load(&blk[n * LANES..]);
+            for (i, ui) in ub.iter().enumerate().take(n) {
+                a = add(a, mul(load(&blk[i * LANES..]), *ui));
+            }
+            let a = tansig8(a);
+            let w_out = load(&blk[(n + 1) * LANES..]);
+            acc = add(acc, mul(w_out, a));
+            if IN_GRAD {
+                let d = mul(w_out, sub(one, mul(a, a)));
+                for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                    *g = add(*g, mul(load(&blk[i * LANES..]), d));
+                }
+            }
+        }
+        let mut grad = [0.0; N];
+        if IN_GRAD {
+            for (g, ga) in grad.iter_mut().zip(&gacc).take(n) {
+                *g = reduce(&store(*ga));
+            }
+        }
+        (b_out[0] + reduce(&store(acc)), grad)
+    }
+}
+
+/// Without AVX2 intrinsics (another CPU architecture, or Rust before 1.87): never.
+#[rustversion::attr(since(1.87), cfg(not(target_arch = "x86_64")))]
+mod avx2 {
+    use super::{MinMaxScaler, Normaliser};
+
+    #[inline(always)]
+    pub(super) fn single_layer<const GRAD: bool, const N: usize>(
+        _packed: &[f64],
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        None
+    }
+}
+
 /// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row
 /// into `out`); with `jacobian`, also the rows of d out / d params (row-major). This is the
 /// trainer's inner loop: [`batch_portable`] built for AVX-512F or AVX2 when the CPU has it,
@@ -603,6 +869,9 @@ pub(super) fn single_layer_value<const N: usize>(
     if let Some(r) = avx512::single_layer::<false, N>(packed, input_norm, output_norm, x) {
         return r.0;
     }
+    if let Some(r) = avx2::single_layer::<false, N>(packed, input_norm, output_norm, x) {
+        return r.0;
+    }
     single_layer_portable_value::<N>(packed, input_norm, output_norm, x)
 }
 
@@ -616,6 +885,9 @@ pub(super) fn single_layer_gradient<const N: usize>(
     x: &[f64],
 ) -> (f64, [f64; N]) {
     if let Some(r) = avx512::single_layer::<true, N>(packed, input_norm, output_norm, x) {
+        return r;
+    }
+    if let Some(r) = avx2::single_layer::<true, N>(packed, input_norm, output_norm, x) {
         return r;
     }
     single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x)
@@ -746,6 +1018,139 @@ mod tests {
                 }
             }
         }
+        for h in 1..=33 {
+            check::<1>(&mut rng, 1, h);
+            check::<2>(&mut rng, 2, h);
+            check::<MAX_INPUTS>(&mut rng, 5, h);
+        }
+    }
+
+    /// Values across and beyond `tansig`'s range: the clamp at 20, +-0, subnormals,
+    /// infinities, NaN, then uniform on [-25, 25) and log-uniform magnitudes of both signs.
+    #[cfg(target_arch = "x86_64")]
+    fn tansig_probe_values(rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        use rand::Rng;
+        let mut values: Vec<f64> = vec![
+            0.0,
+            -0.0,
+            1e-310,
+            -1e-310,
+            1e-8,
+            -1e-8,
+            0.5,
+            -0.5,
+            19.999,
+            -19.999,
+            20.0,
+            -20.0,
+            20.001,
+            -20.001,
+            40.0,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        values.extend((0..8000).map(|_| rng.random_range(-25.0..25.0)));
+        values.extend((0..2000).map(|_| {
+            let m = 10f64.powf(rng.random_range(-12.0..3.0));
+            if rng.random_bool(0.5) { m } else { -m }
+        }));
+        values
+    }
+
+    /// The AVX2 kernel's `tansig` gives the portable `tansig`'s bits lane by lane (NaN for
+    /// NaN, with its sign). Runs on any CPU with AVX2 (the usual desktop), AVX-512F or not.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_tansig_equals_portable_bitwise() {
+        use rand::SeedableRng;
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1402);
+        let values = tansig_probe_values(&mut rng);
+        let mut checked = 0;
+        for chunk in values.chunks(LANES) {
+            let mut lanes = [0.0; LANES];
+            lanes[..chunk.len()].copy_from_slice(chunk);
+            // SAFETY: the CPU has AVX2 (checked above).
+            let got = unsafe { avx2::tansig_lanes(&lanes) };
+            for (x, g) in lanes.iter().zip(got) {
+                let want = tansig(*x);
+                let same = want.to_bits() == g.to_bits()
+                    || (want.is_nan()
+                        && g.is_nan()
+                        && want.is_sign_negative() == g.is_sign_negative());
+                assert!(same, "tansig({x:e}): {g:e} vs {want:e}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 10_000);
+    }
+
+    /// The AVX2 kernel (called directly, so that it is tested on AVX-512F machines too) gives
+    /// the portable pass's bits: value and input gradient, 1, 2 and 5 inputs, 1 to 33 neurons
+    /// (1, 10 and 20 among them), inputs inside and far outside the normalised range, where the
+    /// units saturate; and the dispatched entry points agree with both.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_pass_equals_portable_bitwise() {
+        use rand::{Rng, SeedableRng};
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        fn check<const N: usize>(rng: &mut rand_chacha::ChaCha8Rng, n: usize, h: usize) {
+            let layout = Layout::new(n, &[h]).expect("valid");
+            let params: Vec<f64> = (0..layout.n_params())
+                .map(|_| rng.random_range(-3.0..3.0))
+                .collect();
+            let packed = pack(&layout, &params);
+            let input_norm = Normaliser::new(vec![
+                MinMaxScaler::from_range(-2e-9, 8e-9)
+                    .expect("valid");
+                n
+            ]);
+            let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
+            for t in 0..200 {
+                let x: Vec<f64> = (0..n)
+                    .map(|_| {
+                        if t % 2 == 0 {
+                            rng.random_range(-2e-9..8e-9)
+                        } else {
+                            rng.random_range(-1e-7..1e-7)
+                        }
+                    })
+                    .collect();
+                // SAFETY: the CPU has AVX2 (checked by the caller).
+                let (ay, ag) = unsafe {
+                    avx2::single_layer_avx2::<true, N>(&packed, &input_norm, &output_norm, &x)
+                };
+                // SAFETY: as above.
+                let (av, _) = unsafe {
+                    avx2::single_layer_avx2::<false, N>(&packed, &input_norm, &output_norm, &x)
+                };
+                let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                assert!(py.is_finite(), "{n} inputs, {h} neurons");
+                for v in [ay, av, value, y] {
+                    assert_eq!(v.to_bits(), py.to_bits(), "{n} inputs, {h} neurons, {x:?}");
+                }
+                for i in 0..n {
+                    assert_eq!(ag[i].to_bits(), pg[i].to_bits(), "{n} inputs, {h} neurons");
+                    assert_eq!(g[i].to_bits(), pg[i].to_bits(), "{n} inputs, {h} neurons");
+                }
+            }
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1403);
         for h in 1..=33 {
             check::<1>(&mut rng, 1, h);
             check::<2>(&mut rng, 2, h);

@@ -424,6 +424,19 @@ impl Mlp {
         }
     }
 
+    /// [`Mlp::eval`] by the kernel before issue 14 (auto-vectorised, AVX-512F or AVX2 at most)
+    /// for a single hidden layer and 1 or 2 inputs, else the same as it; the same bits. For the
+    /// benchmarks' same-run baseline, not for use.
+    #[doc(hidden)]
+    pub fn eval_baseline(&self, x: &[f64]) -> f64 {
+        let (p, i, o) = (&self.packed, &self.input_norm, &self.output_norm);
+        match (self.layout.hidden.len(), self.layout.n_inputs, x.len()) {
+            (1, 1, 1) => kernels::single_layer_portable_value::<1>(p, i, o, x),
+            (1, 2, 2) => kernels::single_layer_portable_value::<2>(p, i, o, x),
+            _ => self.eval(x),
+        }
+    }
+
     /// [`kernels::single_layer_value`] on this network (one hidden layer, `N` inputs).
     #[inline(always)]
     fn single_layer_value<const N: usize>(&self, x: &[f64]) -> f64 {
