@@ -225,6 +225,42 @@ fn trial_forward_2048_rows(bencher: Bencher) {
     });
 }
 
+/// The forward pass alone (`mlp::forward_rows`, activations kept) over 2048 rows of the
+/// position network in blocks of 128, as in the trial step: 20 480 sample-neurons per call.
+fn forward_rows_2048(bencher: Bencher, baseline: bool) {
+    let d = &*DATA;
+    let m = net(1, 10);
+    let inputs: Vec<f64> = d.train_1.inputs()[..2048]
+        .iter()
+        .map(|x| x / 8e-9 * 2.0 - 1.0)
+        .collect();
+    let mut out = vec![0.0; 128];
+    let mut kept = vec![0.0; 10 * 128];
+    bencher.bench_local(|| {
+        for b in (0..2048).step_by(128) {
+            nanotele_core::surrogate::mlp::forward_rows_for_bench(
+                m.layout(),
+                black_box(m.params()),
+                &inputs[b..b + 128],
+                &mut out,
+                Some(&mut kept),
+                baseline,
+            );
+        }
+    });
+}
+
+#[divan::bench]
+fn forward_rows_2048_rows(bencher: Bencher) {
+    forward_rows_2048(bencher, false);
+}
+
+/// The same by the auto-vectorised kernel it replaced on AVX2, the baseline in the same run.
+#[divan::bench]
+fn forward_rows_2048_rows_baseline(bencher: Bencher) {
+    forward_rows_2048(bencher, true);
+}
+
 /// Ten epochs of `trainlm` past its start (on the default dataset every epoch of every run is a
 /// refused trial, then one taken with its Gram matrix formed in the same pass, then the
 /// validation pass; docs/model.md, Training and evaluation): the position network on

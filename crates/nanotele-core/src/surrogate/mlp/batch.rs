@@ -27,9 +27,28 @@ pub(crate) fn padded(rows: usize) -> usize {
 
 /// Normalised outputs of a one-hidden-layer network for the rows of `inputs` (row-major,
 /// normalised), into `out`; with `keep`, also the hidden activations, neuron `j` of row `s` at
-/// `keep[j * padded(rows) + s]`.
-#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+/// `keep[j * padded(rows) + s]`. On a CPU with AVX2 and without AVX-512F, the kernel in AVX2
+/// intrinsics (`kernels::forward_rows_avx2`), else [`forward_rows_baseline`]; the same bits.
 pub(crate) fn forward_rows(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    #[allow(unused_mut)] mut keep: Option<&mut [f64]>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if !std::is_x86_feature_detected!("avx512f")
+        && super::kernels::forward_rows_avx2(layout, params, inputs, out, keep.as_deref_mut())
+    {
+        return;
+    }
+    forward_rows_baseline(layout, params, inputs, out, keep);
+}
+
+/// [`forward_rows`] auto-vectorised, built for AVX-512F or AVX2 when the CPU has it: the path
+/// on AVX-512F, and the path before the AVX2 kernel (the benchmarks' baseline).
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+pub(crate) fn forward_rows_baseline(
     layout: &Layout,
     params: &[f64],
     inputs: &[f64],
@@ -184,5 +203,116 @@ fn jacobian_n<const N: usize, const H: usize>(
             jt[(n * h + h + j) * ld + s0..(n * h + h + j) * ld + s0 + GROUP].copy_from_slice(&a);
         }
         jt[(n * h + 2 * h) * ld + s0..(n * h + 2 * h) * ld + s0 + GROUP].copy_from_slice(&live);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// [`forward_rows`] (the AVX2 kernel on a CPU with AVX2 and without AVX-512F) and
+    /// [`forward_rows_baseline`] give the bits of the portable build of `forward_n` (compiled
+    /// here for the baseline x86-64, without AVX): outputs and kept activations, 1, 2 and 5
+    /// inputs, 1 to 33 neurons, block lengths with and without a partial last group, inputs
+    /// inside and far outside the normalised range (saturated units).
+    #[test]
+    fn forward_rows_equal_portable_bitwise() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1404);
+        for n in [1, 2, 5] {
+            for h in [1, 2, 7, 8, 9, 10, 13, 16, 20, 33] {
+                let layout = Layout::new(n, &[h]).expect("valid");
+                let params: Vec<f64> = (0..layout.n_params())
+                    .map(|_| rng.random_range(-3.0..3.0))
+                    .collect();
+                for rows in [1, 7, 8, 9, 128, 131] {
+                    let scale = if rows % 2 == 0 { 1.0 } else { 30.0 };
+                    let inputs: Vec<f64> = (0..rows * n)
+                        .map(|_| scale * rng.random_range(-1.0..1.0))
+                        .collect();
+                    let ld = padded(rows);
+                    let mut want = (vec![0.0; rows], vec![0.0; h * ld]);
+                    match n {
+                        1 => forward_n::<1, 0>(
+                            &layout,
+                            &params,
+                            &inputs,
+                            &mut want.0,
+                            Some(&mut want.1),
+                        ),
+                        2 => forward_n::<2, 0>(
+                            &layout,
+                            &params,
+                            &inputs,
+                            &mut want.0,
+                            Some(&mut want.1),
+                        ),
+                        _ => forward_n::<MAX_INPUTS, 0>(
+                            &layout,
+                            &params,
+                            &inputs,
+                            &mut want.0,
+                            Some(&mut want.1),
+                        ),
+                    }
+                    let mut got = (vec![0.0; rows], vec![f64::NAN; h * ld]);
+                    forward_rows(&layout, &params, &inputs, &mut got.0, Some(&mut got.1));
+                    let mut base = (vec![0.0; rows], vec![f64::NAN; h * ld]);
+                    forward_rows_baseline(
+                        &layout,
+                        &params,
+                        &inputs,
+                        &mut base.0,
+                        Some(&mut base.1),
+                    );
+                    #[cfg(target_arch = "x86_64")]
+                    if std::is_x86_feature_detected!("avx2") {
+                        // the AVX2 kernel itself, also on a CPU with AVX-512F
+                        let mut k = vec![f64::NAN; h * ld];
+                        let mut y = vec![0.0; rows];
+                        assert!(super::super::kernels::forward_rows_avx2(
+                            &layout,
+                            &params,
+                            &inputs,
+                            &mut y,
+                            Some(&mut k)
+                        ));
+                        assert_eq!(y, want.0);
+                        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(bits(&y), bits(&want.0), "{n} {h} {rows}");
+                        assert_eq!(bits(&k), bits(&want.1), "{n} {h} {rows}");
+                    }
+                    let mut no_keep = vec![0.0; rows];
+                    forward_rows(&layout, &params, &inputs, &mut no_keep, None);
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert!(want.0.iter().all(|y| y.is_finite()));
+                    assert_eq!(
+                        bits(&got.0),
+                        bits(&want.0),
+                        "{n} inputs, {h} neurons, {rows} rows"
+                    );
+                    assert_eq!(
+                        bits(&no_keep),
+                        bits(&want.0),
+                        "{n} inputs, {h} neurons, {rows} rows"
+                    );
+                    assert_eq!(
+                        bits(&base.0),
+                        bits(&want.0),
+                        "{n} inputs, {h} neurons, {rows} rows"
+                    );
+                    assert_eq!(
+                        bits(&got.1),
+                        bits(&want.1),
+                        "{n} inputs, {h} neurons, {rows} rows"
+                    );
+                    assert_eq!(
+                        bits(&base.1),
+                        bits(&want.1),
+                        "{n} inputs, {h} neurons, {rows} rows"
+                    );
+                }
+            }
+        }
     }
 }

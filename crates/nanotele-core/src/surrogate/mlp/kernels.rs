@@ -521,7 +521,8 @@ mod avx512 {
 // workspace's MSRV of 1.85 holds
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
-    use super::{LANES, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
+    use super::super::batch::{GROUP, padded};
+    use super::{LANES, Layout, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
     use std::arch::x86_64::*;
 
     /// 8 lanes as two AVX registers: lanes 0-3, lanes 4-7.
@@ -667,6 +668,89 @@ mod avx2 {
         select_bits(sign, t, n)
     }
 
+    /// [`super::super::batch::forward_rows`] by [`forward_rows_avx2`] if the CPU has AVX2 (and
+    /// returns true), else false.
+    #[inline(always)]
+    pub(super) fn forward_rows(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
+        keep: Option<&mut [f64]>,
+    ) -> bool {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            unsafe { forward_rows_avx2(layout, params, inputs, out, keep) };
+            true
+        } else {
+            false
+        }
+    }
+
+    /// The trainer's forward pass (`batch::forward_n`, one hidden layer, sample-major: the 8
+    /// samples of a group in the lanes), operation for operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn forward_rows_avx2(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
+        mut keep: Option<&mut [f64]>,
+    ) {
+        let n = layout.n_inputs;
+        assert!(layout.hidden.len() == 1 && n <= MAX_INPUTS);
+        let h = layout.hidden[0];
+        let rows = out.len();
+        let ld = padded(rows);
+        assert!(inputs.len() >= rows * n && params.len() > n * h + 2 * h);
+        let (w_in, rest) = params.split_at(n * h);
+        let (bias, rest) = rest.split_at(h);
+        let (w_out, b_out) = rest.split_at(h);
+        let b_out = b_out[0];
+        for g in 0..rows.div_ceil(GROUP) {
+            let s0 = g * GROUP;
+            let live = GROUP.min(rows - s0);
+            // the inputs of the group, input-major; rows past the end are 0
+            let mut u = [[0.0; GROUP]; MAX_INPUTS];
+            for l in 0..live {
+                let row = &inputs[(s0 + l) * n..(s0 + l + 1) * n];
+                for (ui, &x) in u.iter_mut().zip(row) {
+                    ui[l] = x;
+                }
+            }
+            let mut uv = [zero(); MAX_INPUTS];
+            for (v, ui) in uv.iter_mut().zip(&u).take(n) {
+                *v = load(ui);
+            }
+            let mut acc = [zero(); LANES];
+            for j in 0..h {
+                let mut z = splat(bias[j]);
+                for (i, ui) in uv.iter().enumerate().take(n) {
+                    z = add(z, mul(splat(w_in[i * h + j]), *ui));
+                }
+                let a = tansig8(z);
+                let acc_j = &mut acc[j % LANES];
+                *acc_j = add(*acc_j, mul(splat(w_out[j]), a));
+                if let Some(k) = keep.as_deref_mut() {
+                    let dst: &mut [f64; GROUP] = (&mut k[j * ld + s0..j * ld + s0 + GROUP])
+                        .try_into()
+                        .expect("8 lanes");
+                    *dst = store(a);
+                }
+            }
+            // `reduce` lane by lane, then the output bias
+            let sum = add(
+                add(add(acc[0], acc[1]), add(acc[2], acc[3])),
+                add(add(acc[4], acc[5]), add(acc[6], acc[7])),
+            );
+            let y = store(add(splat(b_out), sum));
+            out[s0..s0 + live].copy_from_slice(&y[..live]);
+        }
+    }
+
     /// [`single_layer_avx2`] if the CPU has AVX2, else None.
     #[inline(always)]
     pub(super) fn single_layer<const GRAD: bool, const N: usize>(
@@ -757,7 +841,18 @@ mod avx2 {
 /// Without AVX2 intrinsics (another CPU architecture, or Rust before 1.87): never.
 #[rustversion::attr(since(1.87), cfg(not(target_arch = "x86_64")))]
 mod avx2 {
-    use super::{MinMaxScaler, Normaliser};
+    use super::{Layout, MinMaxScaler, Normaliser};
+
+    #[inline(always)]
+    pub(super) fn forward_rows(
+        _layout: &Layout,
+        _params: &[f64],
+        _inputs: &[f64],
+        _out: &mut [f64],
+        _keep: Option<&mut [f64]>,
+    ) -> bool {
+        false
+    }
 
     #[inline(always)]
     pub(super) fn single_layer<const GRAD: bool, const N: usize>(
@@ -768,6 +863,19 @@ mod avx2 {
     ) -> Option<(f64, [f64; N])> {
         None
     }
+}
+
+/// [`super::batch::forward_rows`] by the AVX2 kernel in intrinsics (module `avx2`) if the
+/// CPU has AVX2, returning true; else false (and nothing done).
+#[inline(always)]
+pub(super) fn forward_rows_avx2(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    keep: Option<&mut [f64]>,
+) -> bool {
+    avx2::forward_rows(layout, params, inputs, out, keep)
 }
 
 /// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row

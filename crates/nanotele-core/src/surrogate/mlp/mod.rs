@@ -27,6 +27,25 @@ mod kernels;
 mod layout;
 
 pub(crate) use batch::{forward_rows, jacobian_t_rows, padded};
+
+/// The trainer's forward pass over rows of normalised inputs (one hidden layer): the path in
+/// use, or with `baseline` the auto-vectorised one it replaced on AVX2 (the same bits). For
+/// the benchmarks' same-run baseline, not for use.
+#[doc(hidden)]
+pub fn forward_rows_for_bench(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    keep: Option<&mut [f64]>,
+    baseline: bool,
+) {
+    if baseline {
+        batch::forward_rows_baseline(layout, params, inputs, out, keep);
+    } else {
+        forward_rows(layout, params, inputs, out, keep);
+    }
+}
 pub use kernels::tansig;
 pub(crate) use kernels::{Workspace, batch};
 pub use layout::Layout;
