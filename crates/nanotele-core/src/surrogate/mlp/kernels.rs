@@ -525,9 +525,32 @@ mod avx2 {
     use super::{LANES, Layout, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
     use std::arch::x86_64::*;
 
-    /// 8 lanes as two AVX registers: lanes 0-3, lanes 4-7.
+    /// `4 M` lanes in `M` AVX registers (lanes 0-3, 4-7, ...); [`V`] is 8 lanes.
     #[derive(Clone, Copy)]
-    struct V(__m256d, __m256d);
+    struct W<const M: usize>([__m256d; M]);
+
+    /// 8 lanes as two AVX registers: lanes 0-3, lanes 4-7.
+    type V = W<2>;
+
+    /// `f` on every register.
+    #[inline(always)]
+    fn map<const M: usize>(a: W<M>, f: impl Fn(__m256d) -> __m256d) -> W<M> {
+        let mut out = a;
+        for r in out.0.iter_mut() {
+            *r = f(*r);
+        }
+        out
+    }
+
+    /// `f` on the registers of `a` and `b` pair by pair.
+    #[inline(always)]
+    fn zip<const M: usize>(a: W<M>, b: W<M>, f: impl Fn(__m256d, __m256d) -> __m256d) -> W<M> {
+        let mut out = a;
+        for (r, &y) in out.0.iter_mut().zip(&b.0) {
+            *r = f(*r, y);
+        }
+        out
+    }
 
     /// 8 values from a slice of at least 8.
     #[inline]
@@ -537,10 +560,10 @@ mod avx2 {
         // SAFETY: `s` holds 8 f64; each unaligned load reads 4 of them (32 bytes), the second
         // from the fifth on.
         unsafe {
-            V(
+            W([
                 _mm256_loadu_pd(s.as_ptr()),
                 _mm256_loadu_pd(s.as_ptr().add(4)),
-            )
+            ])
         }
     }
 
@@ -550,122 +573,127 @@ mod avx2 {
         let mut out = [0.0; LANES];
         // SAFETY: `out` holds 8 f64; each unaligned store writes 4 of them (32 bytes).
         unsafe {
-            _mm256_storeu_pd(out.as_mut_ptr(), v.0);
-            _mm256_storeu_pd(out.as_mut_ptr().add(4), v.1);
+            _mm256_storeu_pd(out.as_mut_ptr(), v.0[0]);
+            _mm256_storeu_pd(out.as_mut_ptr().add(4), v.0[1]);
         }
         out
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn splat(x: f64) -> V {
-        V(_mm256_set1_pd(x), _mm256_set1_pd(x))
+    fn splat<const M: usize>(x: f64) -> W<M> {
+        W([_mm256_set1_pd(x); M])
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn zero() -> V {
-        V(_mm256_setzero_pd(), _mm256_setzero_pd())
+    fn zero<const M: usize>() -> W<M> {
+        W([_mm256_setzero_pd(); M])
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn add(a: V, b: V) -> V {
-        V(_mm256_add_pd(a.0, b.0), _mm256_add_pd(a.1, b.1))
+    fn add<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        // (closures inherit the enclosing function's target features)
+        zip(a, b, |x, y| _mm256_add_pd(x, y))
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn sub(a: V, b: V) -> V {
-        V(_mm256_sub_pd(a.0, b.0), _mm256_sub_pd(a.1, b.1))
+    fn sub<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| _mm256_sub_pd(x, y))
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn mul(a: V, b: V) -> V {
-        V(_mm256_mul_pd(a.0, b.0), _mm256_mul_pd(a.1, b.1))
+    fn mul<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| _mm256_mul_pd(x, y))
     }
 
-    /// [`tansig8`] on an array (for the tests).
+    /// [`tansig`] on an array (for the tests).
     ///
     /// # Safety
     /// The CPU must have AVX2.
     #[cfg(test)]
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn tansig_lanes(x: &[f64; LANES]) -> [f64; LANES] {
-        store(tansig8(load(x)))
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        store(unsafe { tansig(load(x)) })
     }
 
     /// `c0 + r c1`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn lin(r: V, c0: f64, c1: f64) -> V {
+    fn lin<const M: usize>(r: W<M>, c0: f64, c1: f64) -> W<M> {
         add(splat(c0), mul(r, splat(c1)))
     }
 
-    /// The bits of `a` where `mask` has none, then or the bits of `b` where it has them.
+    /// The bits of `a` where `mask` has none, or'ed with the bits of `b` where it has them.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn select_bits(mask: V, a: V, b: V) -> V {
-        V(
-            _mm256_or_pd(_mm256_andnot_pd(mask.0, a.0), _mm256_and_pd(mask.0, b.0)),
-            _mm256_or_pd(_mm256_andnot_pd(mask.1, a.1), _mm256_and_pd(mask.1, b.1)),
-        )
+    fn select_bits<const M: usize>(mask: __m256d, a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| {
+            _mm256_or_pd(_mm256_andnot_pd(mask, x), _mm256_and_pd(mask, y))
+        })
     }
 
-    /// 2^k from the low bits of `s`: (bits of s + 1023) << 52, wrapping, as the portable code.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn two_k(s: __m256d) -> __m256d {
-        let bits = _mm256_add_epi64(_mm256_castpd_si256(s), _mm256_set1_epi64x(1023));
-        _mm256_castsi256_pd(_mm256_slli_epi64::<52>(bits))
-    }
-
-    /// [`super::tansig`] on 8 lanes, operation for operation (both halves step by step, so
-    /// that their chains interleave).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn tansig8(n: V) -> V {
-        const MAGIC: f64 = 6_755_399_441_055_744.0;
-        const LN2_HI: f64 = 6.931_471_803_691_238e-1;
-        const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-        let sign = splat(-0.0);
-        // |n|: the bits of n without the sign bit
-        let a = select_bits(sign, n, zero());
-        // `if a > 20 { 20 } else { a }`: min(20, a) is a unless 20 < a (NaN gives a)
-        let a = V(
-            _mm256_min_pd(_mm256_set1_pd(20.0), a.0),
-            _mm256_min_pd(_mm256_set1_pd(20.0), a.1),
-        );
-        let y = mul(splat(-2.0), a);
-        // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
-        // (the factor -2 is exact on either side), so the same bits, one multiplication less
-        // in the dependency chain
-        let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
-        let k = sub(s, splat(MAGIC));
-        let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
-        let r2 = mul(r, r);
-        let r4 = mul(r2, r2);
-        let r8 = mul(r4, r4);
-        let q0 = add(splat(1.0), r);
-        let q1 = lin(r, 1.0 / 2.0, 1.0 / 6.0);
-        let q2 = lin(r, 1.0 / 24.0, 1.0 / 120.0);
-        let q3 = lin(r, 1.0 / 720.0, 1.0 / 5_040.0);
-        let q4 = lin(r, 1.0 / 40_320.0, 1.0 / 362_880.0);
-        let q5 = lin(r, 1.0 / 3_628_800.0, 1.0 / 39_916_800.0);
-        let q6 = lin(r, 1.0 / 479_001_600.0, 1.0 / 6_227_020_800.0);
-        let s0 = add(q0, mul(r2, q1));
-        let s1 = add(q2, mul(r2, q3));
-        let s2 = add(q4, mul(r2, q5));
-        let t0 = add(s0, mul(r4, s1));
-        let t1 = add(s2, mul(r4, q6));
-        let p = add(t0, mul(r8, t1));
-        let e = mul(p, V(two_k(s.0), two_k(s.1)));
-        let one = splat(1.0);
-        let (num, den) = (sub(one, e), add(one, e));
-        let t = V(_mm256_div_pd(num.0, den.0), _mm256_div_pd(num.1, den.1));
-        // copysign(t, n): the magnitude bits of t, the sign bit of n
-        select_bits(sign, t, n)
+    /// [`super::tansig`] on `4 M` lanes, operation for operation (the registers step by step,
+    /// so that their chains interleave).
+    ///
+    /// Always inlined (which a `target_feature` function cannot be; LLVM did not inline the
+    /// 16-lane one at its four calls in the trainer's kernel, and the call cost 20 %): the
+    /// intrinsics' helpers are inlined once it sits in its caller.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (every caller has the feature enabled).
+    #[inline(always)]
+    unsafe fn tansig<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 (the contract of this function), which the helpers and
+        // intrinsics below need.
+        unsafe {
+            const MAGIC: f64 = 6_755_399_441_055_744.0;
+            const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+            const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+            let sign = _mm256_set1_pd(-0.0);
+            // |n|: the bits of n without the sign bit
+            let a = select_bits(sign, n, zero());
+            // `if a > 20 { 20 } else { a }`: min(20, a) is a unless 20 < a (NaN gives a)
+            let twenty = _mm256_set1_pd(20.0);
+            let a = map(a, |x| _mm256_min_pd(twenty, x));
+            let y = mul(splat(-2.0), a);
+            // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
+            // (the factor -2 is exact on either side), so the same bits, one multiplication less
+            // in the dependency chain
+            let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
+            let k = sub(s, splat(MAGIC));
+            let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
+            let r2 = mul(r, r);
+            let r4 = mul(r2, r2);
+            let r8 = mul(r4, r4);
+            let q0 = add(splat(1.0), r);
+            let q1 = lin(r, 1.0 / 2.0, 1.0 / 6.0);
+            let q2 = lin(r, 1.0 / 24.0, 1.0 / 120.0);
+            let q3 = lin(r, 1.0 / 720.0, 1.0 / 5_040.0);
+            let q4 = lin(r, 1.0 / 40_320.0, 1.0 / 362_880.0);
+            let q5 = lin(r, 1.0 / 3_628_800.0, 1.0 / 39_916_800.0);
+            let q6 = lin(r, 1.0 / 479_001_600.0, 1.0 / 6_227_020_800.0);
+            let s0 = add(q0, mul(r2, q1));
+            let s1 = add(q2, mul(r2, q3));
+            let s2 = add(q4, mul(r2, q5));
+            let t0 = add(s0, mul(r4, s1));
+            let t1 = add(s2, mul(r4, q6));
+            let p = add(t0, mul(r8, t1));
+            // 2^k: (bits of s + 1023) << 52, wrapping, as the portable code
+            let two_k = map(s, |x| {
+                let bits = _mm256_add_epi64(_mm256_castpd_si256(x), _mm256_set1_epi64x(1023));
+                _mm256_castsi256_pd(_mm256_slli_epi64::<52>(bits))
+            });
+            let e = mul(p, two_k);
+            let one = splat(1.0);
+            let t = zip(sub(one, e), add(one, e), |x, y| _mm256_div_pd(x, y));
+            // copysign(t, n): the magnitude bits of t, the sign bit of n
+            select_bits(sign, t, n)
+        }
     }
 
     /// [`super::super::batch::forward_rows`] by [`forward_rows_avx2`] if the CPU has AVX2 (and
@@ -698,10 +726,27 @@ mod avx2 {
         params: &[f64],
         inputs: &[f64],
         out: &mut [f64],
+        keep: Option<&mut [f64]>,
+    ) {
+        match layout.n_inputs {
+            1 => forward_rows_n::<1>(layout, params, inputs, out, keep),
+            2 => forward_rows_n::<2>(layout, params, inputs, out, keep),
+            _ => forward_rows_n::<MAX_INPUTS>(layout, params, inputs, out, keep),
+        }
+    }
+
+    /// [`forward_rows_avx2`] for at most `N` inputs (exactly `N` if below [`MAX_INPUTS`]).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn forward_rows_n<const N: usize>(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
         mut keep: Option<&mut [f64]>,
     ) {
-        let n = layout.n_inputs;
-        assert!(layout.hidden.len() == 1 && n <= MAX_INPUTS);
+        let n = if N < MAX_INPUTS { N } else { layout.n_inputs };
+        assert!(layout.hidden.len() == 1 && n <= N && n == layout.n_inputs);
         let h = layout.hidden[0];
         let rows = out.len();
         let ld = padded(rows);
@@ -714,37 +759,97 @@ mod avx2 {
             let s0 = g * GROUP;
             let live = GROUP.min(rows - s0);
             // the inputs of the group, input-major; rows past the end are 0
-            let mut u = [[0.0; GROUP]; MAX_INPUTS];
+            let mut u = [[0.0; GROUP]; N];
             for l in 0..live {
                 let row = &inputs[(s0 + l) * n..(s0 + l + 1) * n];
                 for (ui, &x) in u.iter_mut().zip(row) {
                     ui[l] = x;
                 }
             }
-            let mut uv = [zero(); MAX_INPUTS];
+            let mut uv: [V; N] = [zero(); N];
             for (v, ui) in uv.iter_mut().zip(&u).take(n) {
                 *v = load(ui);
             }
-            let mut acc = [zero(); LANES];
-            for j in 0..h {
-                let mut z = splat(bias[j]);
-                for (i, ui) in uv.iter().enumerate().take(n) {
-                    z = add(z, mul(splat(w_in[i * h + j]), *ui));
-                }
-                let a = tansig8(z);
-                let acc_j = &mut acc[j % LANES];
-                *acc_j = add(*acc_j, mul(splat(w_out[j]), a));
+            // acc[2 p] and acc[2 p + 1], the partial sums of the neurons j with j % 8 = 2 p
+            // and 2 p + 1, in one value of 4 registers; indexed by constants only (with a
+            // computed index they live on the stack, which measured 1.5 times slower)
+            let mut acc: [W<4>; LANES / 2] = [zero(); LANES / 2];
+            let mut keep_at = |j: usize, a: V| {
                 if let Some(k) = keep.as_deref_mut() {
                     let dst: &mut [f64; GROUP] = (&mut k[j * ld + s0..j * ld + s0 + GROUP])
                         .try_into()
                         .expect("8 lanes");
                     *dst = store(a);
                 }
+            };
+            // neurons j and j + 1 for even j (16 lanes, 4 registers: independent work for the
+            // same step of `tansig`, its constants loaded once), into acc[(j % 8) / 2]; each
+            // the operations of `forward_n` in its order. A macro over constant indices, not a
+            // computed index or a closure (with those the sums lived on the stack, which
+            // measured 1.3 to 1.6 times slower).
+            let both = |v: &[f64], j: usize| {
+                W([
+                    _mm256_set1_pd(v[j]),
+                    _mm256_set1_pd(v[j]),
+                    _mm256_set1_pd(v[j + 1]),
+                    _mm256_set1_pd(v[j + 1]),
+                ])
+            };
+            let pairs = h / 2;
+            for j0 in (0..2 * pairs).step_by(LANES) {
+                macro_rules! pair {
+                    ($p:literal) => {{
+                        let j = j0 + 2 * $p;
+                        if j + 1 < h {
+                            let mut z = both(bias, j);
+                            for (i, ui) in uv.iter().enumerate().take(n) {
+                                let u4 = W([ui.0[0], ui.0[1], ui.0[0], ui.0[1]]);
+                                z = add(z, mul(both(&w_in[i * h..], j), u4));
+                            }
+                            // SAFETY: the CPU has AVX2 (this function has the feature).
+                            let a = unsafe { tansig(z) };
+                            acc[$p] = add(acc[$p], mul(both(w_out, j), a));
+                            keep_at(j, W([a.0[0], a.0[1]]));
+                            keep_at(j + 1, W([a.0[2], a.0[3]]));
+                        }
+                    }};
+                }
+                pair!(0);
+                pair!(1);
+                pair!(2);
+                pair!(3);
+            }
+            if h % 2 == 1 {
+                // the last neuron alone, into the lower half of its partial sums
+                let j = h - 1;
+                let mut z: V = splat(bias[j]);
+                for (i, ui) in uv.iter().enumerate().take(n) {
+                    z = add(z, mul(splat(w_in[i * h + j]), *ui));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(z) };
+                let c = mul(splat(w_out[j]), a);
+                macro_rules! single {
+                    ($p:literal) => {{
+                        let lo = add(W([acc[$p].0[0], acc[$p].0[1]]), c);
+                        acc[$p] = W([lo.0[0], lo.0[1], acc[$p].0[2], acc[$p].0[3]]);
+                    }};
+                }
+                match (j % LANES) / 2 {
+                    0 => single!(0),
+                    1 => single!(1),
+                    2 => single!(2),
+                    _ => single!(3),
+                }
+                keep_at(j, a);
             }
             // `reduce` lane by lane, then the output bias
+            let q: [V; LANES] = std::array::from_fn(|k| {
+                W([acc[k / 2].0[(k % 2) * 2], acc[k / 2].0[(k % 2) * 2 + 1]])
+            });
             let sum = add(
-                add(add(acc[0], acc[1]), add(acc[2], acc[3])),
-                add(add(acc[4], acc[5]), add(acc[6], acc[7])),
+                add(add(q[0], q[1]), add(q[2], q[3])),
+                add(add(q[4], q[5]), add(q[6], q[7])),
             );
             let y = store(add(splat(b_out), sum));
             out[s0..s0 + live].copy_from_slice(&y[..live]);
@@ -818,7 +923,8 @@ mod avx2 {
             for (i, ui) in ub.iter().enumerate().take(n) {
                 a = add(a, mul(load(&blk[i * LANES..]), *ui));
             }
-            let a = tansig8(a);
+            // SAFETY: the CPU has AVX2 (this function has the feature).
+            let a = unsafe { tansig(a) };
             let w_out = load(&blk[(n + 1) * LANES..]);
             acc = add(acc, mul(w_out, a));
             if IN_GRAD {
