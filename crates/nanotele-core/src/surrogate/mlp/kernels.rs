@@ -917,20 +917,68 @@ mod avx2 {
         }
         let mut acc = zero();
         let mut gacc = [zero(); N];
-        let one = splat(1.0);
-        for blk in blocks.chunks_exact(stride) {
-            let mut a = load(&blk[n * LANES..]);
-            for (i, ui) in ub.iter().enumerate().take(n) {
-                a = add(a, mul(load(&blk[i * LANES..]), *ui));
+        if blocks.len() < 2 * stride {
+            // one block (up to 8 neurons): apart from the pairs' code below, which made this
+            // case 20 % slower when it ran through it
+            let one = splat(1.0);
+            for blk in blocks.chunks_exact(stride) {
+                let mut a = load(&blk[n * LANES..]);
+                for (i, ui) in ub.iter().enumerate().take(n) {
+                    a = add(a, mul(load(&blk[i * LANES..]), *ui));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(a) };
+                let w_out = load(&blk[(n + 1) * LANES..]);
+                acc = add(acc, mul(w_out, a));
+                if IN_GRAD {
+                    let d = mul(w_out, sub(one, mul(a, a)));
+                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                        *g = add(*g, mul(load(&blk[i * LANES..]), d));
+                    }
+                }
             }
-            // SAFETY: the CPU has AVX2 (this function has the feature).
-            let a = unsafe { tansig(a) };
-            let w_out = load(&blk[(n + 1) * LANES..]);
-            acc = add(acc, mul(w_out, a));
-            if IN_GRAD {
-                let d = mul(w_out, sub(one, mul(a, a)));
-                for (i, g) in gacc.iter_mut().enumerate().take(n) {
-                    *g = add(*g, mul(load(&blk[i * LANES..]), d));
+        } else {
+            // two blocks at a time (16 lanes, 4 registers: the two chains of `tansig` side by
+            // side), each block's sums added in block order, then a last odd block alone
+            let cat = |x: V, y: V| W([x.0[0], x.0[1], y.0[0], y.0[1]]);
+            let lo = |x: W<4>| W([x.0[0], x.0[1]]);
+            let hi = |x: W<4>| W([x.0[2], x.0[3]]);
+            let mut pairs = blocks.chunks_exact(2 * stride);
+            for two in &mut pairs {
+                let (b0, b1) = two.split_at(stride);
+                let at = |i: usize| cat(load(&b0[i * LANES..]), load(&b1[i * LANES..]));
+                let mut a = at(n);
+                for (i, ui) in ub.iter().enumerate().take(n) {
+                    a = add(a, mul(at(i), cat(*ui, *ui)));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(a) };
+                let w_out = at(n + 1);
+                let c = mul(w_out, a);
+                acc = add(add(acc, lo(c)), hi(c));
+                if IN_GRAD {
+                    let d = mul(w_out, sub(splat(1.0), mul(a, a)));
+                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                        let c = mul(at(i), d);
+                        *g = add(add(*g, lo(c)), hi(c));
+                    }
+                }
+            }
+            let one = splat(1.0);
+            for blk in pairs.remainder().chunks_exact(stride) {
+                let mut a = load(&blk[n * LANES..]);
+                for (i, ui) in ub.iter().enumerate().take(n) {
+                    a = add(a, mul(load(&blk[i * LANES..]), *ui));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(a) };
+                let w_out = load(&blk[(n + 1) * LANES..]);
+                acc = add(acc, mul(w_out, a));
+                if IN_GRAD {
+                    let d = mul(w_out, sub(one, mul(a, a)));
+                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                        *g = add(*g, mul(load(&blk[i * LANES..]), d));
+                    }
                 }
             }
         }
