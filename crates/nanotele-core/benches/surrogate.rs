@@ -190,7 +190,20 @@ fn peak_fma_192k_flop() -> f64 {
 /// entries x 128 samples x 2 = 147 456 flop per call.
 #[divan::bench]
 fn gram_block_32x128(bencher: Bencher) {
-    use nanotele_core::surrogate::gram::{LANES, gram_lower};
+    gram_block(bencher, nanotele_core::surrogate::gram::gram_lower);
+}
+
+/// The same by the AVX2 kernel before the half tiles (`tiles::<1, _>`), the baseline in the
+/// same run.
+#[divan::bench]
+fn gram_block_32x128_baseline(bencher: Bencher) {
+    gram_block(bencher, nanotele_core::surrogate::gram::gram_lower_baseline);
+}
+
+type GramFn = fn(&[f64], usize, usize, usize, &mut [[f64; nanotele_core::surrogate::gram::LANES]]);
+
+fn gram_block(bencher: Bencher, gram_lower: GramFn) {
+    use nanotele_core::surrogate::gram::LANES;
     let (rows, ld) = (32, 128);
     let raw: Vec<f64> = (0..rows * ld + 8)
         .map(|k| ((k * 7919) % 1000) as f64 / 500.0 - 1.0)

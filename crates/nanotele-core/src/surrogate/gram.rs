@@ -28,6 +28,18 @@ pub const TILE: usize = 4;
 pub fn gram_lower(a: &[f64], rows: usize, ld: usize, m: usize, c: &mut [[f64; LANES]]) {
     match_target! {
         "x86_64+avx512f" => tiles::<TILE, false>(a, rows, ld, m, c),
+        "x86_64+avx2" => tiles_half::<false>(a, rows, ld, m, c),
+        _ => tiles::<1, false>(a, rows, ld, m, c),
+    }
+}
+
+/// [`gram_lower`] as before the AVX2 kernel of half tiles (each tile one row at a time, all 8
+/// lanes), the same bits: for the benchmarks' same-run baseline, not for use.
+#[doc(hidden)]
+#[multiversion(targets("x86_64+avx512f+fma", "x86_64+avx2+fma"))]
+pub fn gram_lower_baseline(a: &[f64], rows: usize, ld: usize, m: usize, c: &mut [[f64; LANES]]) {
+    match_target! {
+        "x86_64+avx512f" => tiles::<TILE, false>(a, rows, ld, m, c),
         _ => tiles::<1, false>(a, rows, ld, m, c),
     }
 }
@@ -40,6 +52,7 @@ pub fn gram_lower(a: &[f64], rows: usize, ld: usize, m: usize, c: &mut [[f64; LA
 pub fn gram_lower_first(a: &[f64], rows: usize, ld: usize, m: usize, c: &mut [[f64; LANES]]) {
     match_target! {
         "x86_64+avx512f" => tiles::<TILE, true>(a, rows, ld, m, c),
+        "x86_64+avx2" => tiles_half::<true>(a, rows, ld, m, c),
         _ => tiles::<1, true>(a, rows, ld, m, c),
     }
 }
@@ -107,6 +120,68 @@ fn tiles<const TI: usize, const FIRST: bool>(
                 for (i, acc_i) in acc.iter().enumerate() {
                     for (j, acc_ij) in acc_i.iter().enumerate() {
                         c[(p0 + i) * rows + qt + j] = *acc_ij;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Half the lanes of a partial-sum array: one AVX2 register.
+const HALF: usize = LANES / 2;
+
+/// [`tiles`] for AVX2 (16 registers of 4 lanes): each tile two rows at a time and, for
+/// those, the lanes 0-3 of the partial sums over all the samples, then the lanes 4-7 (2 x 4
+/// entries x 4 lanes: 8 accumulators, 4 registers of `q` rows, and 6 loads per 8 fused
+/// multiply-adds where [`tiles`]`::<1, _>` needs 10). Lane `l`'s partial sum takes the same
+/// fused multiply-adds in the same sample order either way, so the bits are those of
+/// [`tiles`].
+#[inline(always)]
+fn tiles_half<const FIRST: bool>(
+    a: &[f64],
+    rows: usize,
+    ld: usize,
+    m: usize,
+    c: &mut [[f64; LANES]],
+) {
+    const TI: usize = 2;
+    assert!(rows % TILE == 0 && m % LANES == 0 && m <= ld && a.len() >= (rows - 1) * ld + m);
+    assert!(c.len() >= rows * rows);
+    for pt in (0..rows).step_by(TILE) {
+        for qt in (0..=pt).step_by(TILE) {
+            for p0 in (pt..pt + TILE).step_by(TI) {
+                let ps: [&[f64]; TI] = std::array::from_fn(|i| &a[(p0 + i) * ld..][..m]);
+                let qs: [&[f64]; TILE] = std::array::from_fn(|j| &a[(qt + j) * ld..][..m]);
+                for h in [0, HALF] {
+                    let mut acc: [[[f64; HALF]; TILE]; TI] = std::array::from_fn(|i| {
+                        std::array::from_fn(|j| {
+                            if FIRST {
+                                [0.0; HALF]
+                            } else {
+                                c[(p0 + i) * rows + qt + j][h..h + HALF]
+                                    .try_into()
+                                    .unwrap_or([0.0; HALF])
+                            }
+                        })
+                    });
+                    for s in (h..m).step_by(LANES) {
+                        let qv: [[f64; HALF]; TILE] = std::array::from_fn(|j| {
+                            qs[j][s..s + HALF].try_into().unwrap_or([0.0; HALF])
+                        });
+                        for i in 0..TI {
+                            let pv: [f64; HALF] =
+                                ps[i][s..s + HALF].try_into().unwrap_or([0.0; HALF]);
+                            for j in 0..TILE {
+                                for l in 0..HALF {
+                                    acc[i][j][l] = pv[l].mul_add(qv[j][l], acc[i][j][l]);
+                                }
+                            }
+                        }
+                    }
+                    for (i, acc_i) in acc.iter().enumerate() {
+                        for (j, acc_ij) in acc_i.iter().enumerate() {
+                            c[(p0 + i) * rows + qt + j][h..h + HALF].copy_from_slice(acc_ij);
+                        }
                     }
                 }
             }
