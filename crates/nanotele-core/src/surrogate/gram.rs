@@ -5,10 +5,12 @@
 //! below the diagonal is summed over the samples in [`LANES`] partial sums per entry (sample
 //! `s` goes to partial sum `s % LANES`) by fused multiply-adds, then the partial sums are added
 //! pairwise. With AVX-512 one tile is 16 vector accumulators held in registers for the whole
-//! pass; the AVX2 build sums the same tile one row at a time (4 accumulators of two halves),
-//! the same operations in the same order, so every build gives the same bits (FMA is exact
-//! in each; the portable build, for CPUs without FMA, computes the same fused operations in
-//! software and is slow).
+//! pass; the AVX2 build sums the same tile two rows at a time, and for those the lanes 0-3 of
+//! every partial sum over all the samples, then the lanes 4-7 (8 accumulators of 4 lanes, 6
+//! loads per 8 fused multiply-adds; the tile one row at a time with all 8 lanes, kept as the
+//! portable build and the benchmarks' baseline, needs 10), the same operations in the same
+//! order, so every build gives the same bits (FMA is exact in each; the portable build, for
+//! CPUs without FMA, computes the same fused operations in software and is slow).
 
 use multiversion::multiversion;
 use multiversion::target::match_target;

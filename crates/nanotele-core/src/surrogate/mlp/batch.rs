@@ -9,6 +9,11 @@
 //! its order (the same pre-activation sums, the output summed in [`LANES`] partial sums by
 //! neuron index modulo [`LANES`], added pairwise), so outputs and Jacobian entries are the same
 //! bits as the evaluation paths (test in `mlp::tests`). No FMA, as in `kernels`.
+//!
+//! On a CPU with AVX2 and without AVX-512F, [`forward_rows`] runs the kernel in AVX2
+//! intrinsics of `kernels` (two neurons of a group at a time, the same operations in the same
+//! order, test `forward_rows_equal_portable_bitwise`); on AVX-512F, and as the benchmarks'
+//! baseline, the auto-vectorised [`forward_rows_baseline`].
 
 use multiversion::multiversion;
 

@@ -18,6 +18,19 @@
 //! fixed (one neuron: one block's chain of exp reduction, degree-13 polynomial, division and
 //! partial sums, and the call around it) plus about 14 ns per further block of 8 neurons
 //! (`docs/model.md`, "Speed of the stability machinery").
+//!
+//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has a kernel in
+//! AVX2 intrinsics (module `avx2`, without FMA: two 4-lane registers per block of 8 neurons,
+//! and two blocks side by side from 9 neurons on), again the portable code's operations in its
+//! order: the same bits. On an AMD EPYC (Zen 3 class, 2 cores shared with other builds), with
+//! 2 inputs, same-run medians against the auto-vectorised AVX2 build: with the input gradient
+//! 52 / 65 / 88 ns for 1 / 10 / 20 neurons against 65 / 100 / 136 ns, without it 32 / 41 / 60
+//! ns against 40 / 68 / 86 ns. What bounds it: one block's dependent chain (about 50 cycles in
+//! `tansig`: the exp reduction, the polynomial's r -> r^8 chain, the division's ~13 cycles;
+//! then the sums and their reduction), which a further pair of blocks mostly overlaps; the
+//! 30 ns aim is not reached on this machine. The trainer's forward pass
+//! ([`super::batch::forward_rows`]) has an AVX2 kernel too (`forward_rows_avx2`: two neurons
+//! of 8 samples each, 16 lanes, at a time), 2.0 ns per sample-neuron against 2.9 ns.
 
 use multiversion::multiversion;
 
