@@ -930,11 +930,11 @@ mod avx2 {
         }
         let mut acc = zero();
         let mut gacc = [zero(); N];
-        if blocks.len() < 2 * stride {
-            // one block (up to 8 neurons): apart from the pairs' code below, which made this
-            // case 20 % slower when it ran through it
-            let one = splat(1.0);
-            for blk in blocks.chunks_exact(stride) {
+        let one = splat(1.0);
+        // one block: [`super::packed_pass`]'s loop body
+        macro_rules! block {
+            ($blk:expr) => {{
+                let blk: &[f64] = $blk;
                 let mut a = load(&blk[n * LANES..]);
                 for (i, ui) in ub.iter().enumerate().take(n) {
                     a = add(a, mul(load(&blk[i * LANES..]), *ui));
@@ -949,6 +949,13 @@ mod avx2 {
                         *g = add(*g, mul(load(&blk[i * LANES..]), d));
                     }
                 }
+            }};
+        }
+        if blocks.len() < 2 * stride {
+            // one block (up to 8 neurons): apart from the pairs' code below, which made this
+            // case 20 % slower when it ran through it
+            for blk in blocks.chunks_exact(stride) {
+                block!(blk);
             }
         } else {
             // two blocks at a time (16 lanes, 4 registers: the two chains of `tansig` side by
@@ -977,22 +984,8 @@ mod avx2 {
                     }
                 }
             }
-            let one = splat(1.0);
             for blk in pairs.remainder().chunks_exact(stride) {
-                let mut a = load(&blk[n * LANES..]);
-                for (i, ui) in ub.iter().enumerate().take(n) {
-                    a = add(a, mul(load(&blk[i * LANES..]), *ui));
-                }
-                // SAFETY: the CPU has AVX2 (this function has the feature).
-                let a = unsafe { tansig(a) };
-                let w_out = load(&blk[(n + 1) * LANES..]);
-                acc = add(acc, mul(w_out, a));
-                if IN_GRAD {
-                    let d = mul(w_out, sub(one, mul(a, a)));
-                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
-                        *g = add(*g, mul(load(&blk[i * LANES..]), d));
-                    }
-                }
+                block!(blk);
             }
         }
         let mut grad = [0.0; N];
