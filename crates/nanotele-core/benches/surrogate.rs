@@ -88,6 +88,13 @@ fn eval_2_inputs(bencher: Bencher, hidden: usize) {
     bencher.bench_local(|| m.eval(black_box(&[4.9e-9, 1.0e-9])));
 }
 
+/// The same by the kernel before issue 14 (auto-vectorised), the baseline in the same run.
+#[divan::bench(args = [1, 10, 20], sample_size = 1000)]
+fn eval_2_inputs_baseline(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval_baseline(black_box(&[4.9e-9, 1.0e-9])));
+}
+
 /// One evaluation with the input gradient, 2 inputs; 0 hidden neurons is not a network, so
 /// the smallest width (1) separates the fixed cost from the cost per neuron. Many calls per
 /// sample: a single call is near the timer's precision.
@@ -183,7 +190,20 @@ fn peak_fma_192k_flop() -> f64 {
 /// entries x 128 samples x 2 = 147 456 flop per call.
 #[divan::bench]
 fn gram_block_32x128(bencher: Bencher) {
-    use nanotele_core::surrogate::gram::{LANES, gram_lower};
+    gram_block(bencher, nanotele_core::surrogate::gram::gram_lower);
+}
+
+/// The same by the AVX2 kernel before the half tiles (`tiles::<1, _>`), the baseline in the
+/// same run.
+#[divan::bench]
+fn gram_block_32x128_baseline(bencher: Bencher) {
+    gram_block(bencher, nanotele_core::surrogate::gram::gram_lower_baseline);
+}
+
+type GramFn = fn(&[f64], usize, usize, usize, &mut [[f64; nanotele_core::surrogate::gram::LANES]]);
+
+fn gram_block(bencher: Bencher, gram_lower: GramFn) {
+    use nanotele_core::surrogate::gram::LANES;
     let (rows, ld) = (32, 128);
     let raw: Vec<f64> = (0..rows * ld + 8)
         .map(|k| ((k * 7919) % 1000) as f64 / 500.0 - 1.0)
@@ -216,6 +236,42 @@ fn trial_forward_2048_rows(bencher: Bencher) {
             p.residuals_keeping(b..b + 128, black_box(&params), &mut out, &mut kept);
         }
     });
+}
+
+/// The forward pass alone (`mlp::forward_rows`, activations kept) over 2048 rows of the
+/// position network in blocks of 128, as in the trial step: 20 480 sample-neurons per call.
+fn forward_rows_2048(bencher: Bencher, baseline: bool) {
+    let d = &*DATA;
+    let m = net(1, 10);
+    let inputs: Vec<f64> = d.train_1.inputs()[..2048]
+        .iter()
+        .map(|x| x / 8e-9 * 2.0 - 1.0)
+        .collect();
+    let mut out = vec![0.0; 128];
+    let mut kept = vec![0.0; 10 * 128];
+    bencher.bench_local(|| {
+        for b in (0..2048).step_by(128) {
+            nanotele_core::surrogate::mlp::forward_rows_for_bench(
+                m.layout(),
+                black_box(m.params()),
+                &inputs[b..b + 128],
+                &mut out,
+                Some(&mut kept),
+                baseline,
+            );
+        }
+    });
+}
+
+#[divan::bench]
+fn forward_rows_2048_rows(bencher: Bencher) {
+    forward_rows_2048(bencher, false);
+}
+
+/// The same by the auto-vectorised kernel it replaced on AVX2, the baseline in the same run.
+#[divan::bench]
+fn forward_rows_2048_rows_baseline(bencher: Bencher) {
+    forward_rows_2048(bencher, true);
 }
 
 /// Ten epochs of `trainlm` past its start (on the default dataset every epoch of every run is a

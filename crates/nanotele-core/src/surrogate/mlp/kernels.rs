@@ -18,6 +18,19 @@
 //! fixed (one neuron: one block's chain of exp reduction, degree-13 polynomial, division and
 //! partial sums, and the call around it) plus about 14 ns per further block of 8 neurons
 //! (`docs/model.md`, "Speed of the stability machinery").
+//!
+//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has a kernel in
+//! AVX2 intrinsics (module `avx2`, without FMA: two 4-lane registers per block of 8 neurons,
+//! and two blocks side by side from 9 neurons on), again the portable code's operations in its
+//! order: the same bits. On an AMD EPYC (Zen 3 class, 2 cores shared with other builds), with
+//! 2 inputs, same-run medians against the auto-vectorised AVX2 build: with the input gradient
+//! 52 / 65 / 88 ns for 1 / 10 / 20 neurons against 65 / 100 / 136 ns, without it 32 / 41 / 60
+//! ns against 40 / 68 / 86 ns. What bounds it: one block's dependent chain (about 50 cycles in
+//! `tansig`: the exp reduction, the polynomial's r -> r^8 chain, the division's ~13 cycles;
+//! then the sums and their reduction), which a further pair of blocks mostly overlaps; the
+//! 30 ns aim is not reached on this machine. The trainer's forward pass
+//! ([`super::batch::forward_rows`]) has an AVX2 kernel too (`forward_rows_avx2`: two neurons
+//! of 8 samples each, 16 lanes, at a time), 2.0 ns per sample-neuron against 2.9 ns.
 
 use multiversion::multiversion;
 
@@ -504,6 +517,527 @@ mod avx512 {
     }
 }
 
+/// The single-hidden-layer pass in AVX2 intrinsics (without FMA), for CPUs without AVX-512F:
+/// each block of 8 neurons and each partial-sum array is two 4-lane registers (lanes 0-3 and
+/// 4-7), every operation done on both halves.
+///
+/// Why: on AVX2 the portable [`packed_pass`] with the input gradient is compiled as badly as on
+/// AVX-512F (the inputs paired instead of the lanes, `1 - a^2` through scalar registers). Here,
+/// as in module `avx512`, every operation of [`tansig`], of the sums and of the gradient is the
+/// same IEEE operation on the same operands in the same order as the portable code (no FMA
+/// even though the CPUs with AVX2 have it, min as the portable clamp, abs and copysign by bit
+/// masks, the partial sums reduced by [`reduce`]): the same bits (tests
+/// `avx2_tansig_equals_portable_bitwise`, `avx2_pass_equals_portable_bitwise`).
+#[cfg(target_arch = "x86_64")]
+#[rustversion::since(1.87)]
+// compiled only from 1.87 on (safe intrinsics in `target_feature` functions), so the
+// workspace's MSRV of 1.85 holds
+#[allow(clippy::incompatible_msrv)]
+mod avx2 {
+    use super::super::batch::{GROUP, padded};
+    use super::{LANES, Layout, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
+    use std::arch::x86_64::*;
+
+    /// `4 M` lanes in `M` AVX registers (lanes 0-3, 4-7, ...); [`V`] is 8 lanes.
+    #[derive(Clone, Copy)]
+    struct W<const M: usize>([__m256d; M]);
+
+    /// 8 lanes as two AVX registers: lanes 0-3, lanes 4-7.
+    type V = W<2>;
+
+    /// `f` on every register.
+    #[inline(always)]
+    fn map<const M: usize>(a: W<M>, f: impl Fn(__m256d) -> __m256d) -> W<M> {
+        let mut out = a;
+        for r in out.0.iter_mut() {
+            *r = f(*r);
+        }
+        out
+    }
+
+    /// `f` on the registers of `a` and `b` pair by pair.
+    #[inline(always)]
+    fn zip<const M: usize>(a: W<M>, b: W<M>, f: impl Fn(__m256d, __m256d) -> __m256d) -> W<M> {
+        let mut out = a;
+        for (r, &y) in out.0.iter_mut().zip(&b.0) {
+            *r = f(*r, y);
+        }
+        out
+    }
+
+    /// 8 values from a slice of at least 8.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load(s: &[f64]) -> V {
+        let s: &[f64; LANES] = s[..LANES].try_into().expect("8 lanes");
+        // SAFETY: `s` holds 8 f64; each unaligned load reads 4 of them (32 bytes), the second
+        // from the fifth on.
+        unsafe {
+            W([
+                _mm256_loadu_pd(s.as_ptr()),
+                _mm256_loadu_pd(s.as_ptr().add(4)),
+            ])
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(v: V) -> [f64; LANES] {
+        let mut out = [0.0; LANES];
+        // SAFETY: `out` holds 8 f64; each unaligned store writes 4 of them (32 bytes).
+        unsafe {
+            _mm256_storeu_pd(out.as_mut_ptr(), v.0[0]);
+            _mm256_storeu_pd(out.as_mut_ptr().add(4), v.0[1]);
+        }
+        out
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn splat<const M: usize>(x: f64) -> W<M> {
+        W([_mm256_set1_pd(x); M])
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn zero<const M: usize>() -> W<M> {
+        W([_mm256_setzero_pd(); M])
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        // (closures inherit the enclosing function's target features)
+        zip(a, b, |x, y| _mm256_add_pd(x, y))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sub<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| _mm256_sub_pd(x, y))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mul<const M: usize>(a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| _mm256_mul_pd(x, y))
+    }
+
+    /// [`tansig`] on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn tansig_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        store(unsafe { tansig(load(x)) })
+    }
+
+    /// `c0 + r c1`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lin<const M: usize>(r: W<M>, c0: f64, c1: f64) -> W<M> {
+        add(splat(c0), mul(r, splat(c1)))
+    }
+
+    /// The bits of `a` where `mask` has none, or'ed with the bits of `b` where it has them.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn select_bits<const M: usize>(mask: __m256d, a: W<M>, b: W<M>) -> W<M> {
+        zip(a, b, |x, y| {
+            _mm256_or_pd(_mm256_andnot_pd(mask, x), _mm256_and_pd(mask, y))
+        })
+    }
+
+    /// [`super::tansig`] on `4 M` lanes, operation for operation (the registers step by step,
+    /// so that their chains interleave).
+    ///
+    /// Always inlined (which a `target_feature` function cannot be; LLVM did not inline the
+    /// 16-lane one at its four calls in the trainer's kernel, and the call cost 20 %): the
+    /// intrinsics' helpers are inlined once it sits in its caller.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (every caller has the feature enabled).
+    #[inline(always)]
+    unsafe fn tansig<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 (the contract of this function), which the helpers and
+        // intrinsics below need.
+        unsafe {
+            const MAGIC: f64 = 6_755_399_441_055_744.0;
+            const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+            const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+            let sign = _mm256_set1_pd(-0.0);
+            // |n|: the bits of n without the sign bit
+            let a = select_bits(sign, n, zero());
+            // `if a > 20 { 20 } else { a }`: min(20, a) is a unless 20 < a (NaN gives a)
+            let twenty = _mm256_set1_pd(20.0);
+            let a = map(a, |x| _mm256_min_pd(twenty, x));
+            let y = mul(splat(-2.0), a);
+            // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
+            // (the factor -2 is exact on either side), so the same bits, one multiplication less
+            // in the dependency chain
+            let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
+            let k = sub(s, splat(MAGIC));
+            let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
+            let r2 = mul(r, r);
+            let r4 = mul(r2, r2);
+            let r8 = mul(r4, r4);
+            let q0 = add(splat(1.0), r);
+            let q1 = lin(r, 1.0 / 2.0, 1.0 / 6.0);
+            let q2 = lin(r, 1.0 / 24.0, 1.0 / 120.0);
+            let q3 = lin(r, 1.0 / 720.0, 1.0 / 5_040.0);
+            let q4 = lin(r, 1.0 / 40_320.0, 1.0 / 362_880.0);
+            let q5 = lin(r, 1.0 / 3_628_800.0, 1.0 / 39_916_800.0);
+            let q6 = lin(r, 1.0 / 479_001_600.0, 1.0 / 6_227_020_800.0);
+            let s0 = add(q0, mul(r2, q1));
+            let s1 = add(q2, mul(r2, q3));
+            let s2 = add(q4, mul(r2, q5));
+            let t0 = add(s0, mul(r4, s1));
+            let t1 = add(s2, mul(r4, q6));
+            let p = add(t0, mul(r8, t1));
+            // 2^k: (bits of s + 1023) << 52, wrapping, as the portable code
+            let two_k = map(s, |x| {
+                let bits = _mm256_add_epi64(_mm256_castpd_si256(x), _mm256_set1_epi64x(1023));
+                _mm256_castsi256_pd(_mm256_slli_epi64::<52>(bits))
+            });
+            let e = mul(p, two_k);
+            let one = splat(1.0);
+            let t = zip(sub(one, e), add(one, e), |x, y| _mm256_div_pd(x, y));
+            // copysign(t, n): the magnitude bits of t, the sign bit of n
+            select_bits(sign, t, n)
+        }
+    }
+
+    /// [`super::super::batch::forward_rows`] by [`forward_rows_avx2`] if the CPU has AVX2 (and
+    /// returns true), else false.
+    #[inline(always)]
+    pub(super) fn forward_rows(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
+        keep: Option<&mut [f64]>,
+    ) -> bool {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            unsafe { forward_rows_avx2(layout, params, inputs, out, keep) };
+            true
+        } else {
+            false
+        }
+    }
+
+    /// The trainer's forward pass (`batch::forward_n`, one hidden layer, sample-major: the 8
+    /// samples of a group in the lanes), operation for operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn forward_rows_avx2(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
+        keep: Option<&mut [f64]>,
+    ) {
+        match layout.n_inputs {
+            1 => forward_rows_n::<1>(layout, params, inputs, out, keep),
+            2 => forward_rows_n::<2>(layout, params, inputs, out, keep),
+            _ => forward_rows_n::<MAX_INPUTS>(layout, params, inputs, out, keep),
+        }
+    }
+
+    /// [`forward_rows_avx2`] for at most `N` inputs (exactly `N` if below [`MAX_INPUTS`]).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn forward_rows_n<const N: usize>(
+        layout: &Layout,
+        params: &[f64],
+        inputs: &[f64],
+        out: &mut [f64],
+        mut keep: Option<&mut [f64]>,
+    ) {
+        let n = if N < MAX_INPUTS { N } else { layout.n_inputs };
+        assert!(layout.hidden.len() == 1 && n <= N && n == layout.n_inputs);
+        let h = layout.hidden[0];
+        let rows = out.len();
+        let ld = padded(rows);
+        assert!(inputs.len() >= rows * n && params.len() > n * h + 2 * h);
+        let (w_in, rest) = params.split_at(n * h);
+        let (bias, rest) = rest.split_at(h);
+        let (w_out, b_out) = rest.split_at(h);
+        let b_out = b_out[0];
+        for g in 0..rows.div_ceil(GROUP) {
+            let s0 = g * GROUP;
+            let live = GROUP.min(rows - s0);
+            // the inputs of the group, input-major; rows past the end are 0
+            let mut u = [[0.0; GROUP]; N];
+            for l in 0..live {
+                let row = &inputs[(s0 + l) * n..(s0 + l + 1) * n];
+                for (ui, &x) in u.iter_mut().zip(row) {
+                    ui[l] = x;
+                }
+            }
+            let mut uv: [V; N] = [zero(); N];
+            for (v, ui) in uv.iter_mut().zip(&u).take(n) {
+                *v = load(ui);
+            }
+            // acc[2 p] and acc[2 p + 1], the partial sums of the neurons j with j % 8 = 2 p
+            // and 2 p + 1, in one value of 4 registers; indexed by constants only (with a
+            // computed index they live on the stack, which measured 1.5 times slower)
+            let mut acc: [W<4>; LANES / 2] = [zero(); LANES / 2];
+            let mut keep_at = |j: usize, a: V| {
+                if let Some(k) = keep.as_deref_mut() {
+                    let dst: &mut [f64; GROUP] = (&mut k[j * ld + s0..j * ld + s0 + GROUP])
+                        .try_into()
+                        .expect("8 lanes");
+                    *dst = store(a);
+                }
+            };
+            // neurons j and j + 1 for even j (16 lanes, 4 registers: independent work for the
+            // same step of `tansig`, its constants loaded once), into acc[(j % 8) / 2]; each
+            // the operations of `forward_n` in its order. A macro over constant indices, not a
+            // computed index or a closure (with those the sums lived on the stack, which
+            // measured 1.3 to 1.6 times slower).
+            let both = |v: &[f64], j: usize| {
+                W([
+                    _mm256_set1_pd(v[j]),
+                    _mm256_set1_pd(v[j]),
+                    _mm256_set1_pd(v[j + 1]),
+                    _mm256_set1_pd(v[j + 1]),
+                ])
+            };
+            let pairs = h / 2;
+            for j0 in (0..2 * pairs).step_by(LANES) {
+                macro_rules! pair {
+                    ($p:literal) => {{
+                        let j = j0 + 2 * $p;
+                        if j + 1 < h {
+                            let mut z = both(bias, j);
+                            for (i, ui) in uv.iter().enumerate().take(n) {
+                                let u4 = W([ui.0[0], ui.0[1], ui.0[0], ui.0[1]]);
+                                z = add(z, mul(both(&w_in[i * h..], j), u4));
+                            }
+                            // SAFETY: the CPU has AVX2 (this function has the feature).
+                            let a = unsafe { tansig(z) };
+                            acc[$p] = add(acc[$p], mul(both(w_out, j), a));
+                            keep_at(j, W([a.0[0], a.0[1]]));
+                            keep_at(j + 1, W([a.0[2], a.0[3]]));
+                        }
+                    }};
+                }
+                pair!(0);
+                pair!(1);
+                pair!(2);
+                pair!(3);
+            }
+            if h % 2 == 1 {
+                // the last neuron alone, into the lower half of its partial sums
+                let j = h - 1;
+                let mut z: V = splat(bias[j]);
+                for (i, ui) in uv.iter().enumerate().take(n) {
+                    z = add(z, mul(splat(w_in[i * h + j]), *ui));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(z) };
+                let c = mul(splat(w_out[j]), a);
+                macro_rules! single {
+                    ($p:literal) => {{
+                        let lo = add(W([acc[$p].0[0], acc[$p].0[1]]), c);
+                        acc[$p] = W([lo.0[0], lo.0[1], acc[$p].0[2], acc[$p].0[3]]);
+                    }};
+                }
+                match (j % LANES) / 2 {
+                    0 => single!(0),
+                    1 => single!(1),
+                    2 => single!(2),
+                    _ => single!(3),
+                }
+                keep_at(j, a);
+            }
+            // `reduce` lane by lane, then the output bias
+            let q: [V; LANES] = std::array::from_fn(|k| {
+                W([acc[k / 2].0[(k % 2) * 2], acc[k / 2].0[(k % 2) * 2 + 1]])
+            });
+            let sum = add(
+                add(add(q[0], q[1]), add(q[2], q[3])),
+                add(add(q[4], q[5]), add(q[6], q[7])),
+            );
+            let y = store(add(splat(b_out), sum));
+            out[s0..s0 + live].copy_from_slice(&y[..live]);
+        }
+    }
+
+    /// [`single_layer_avx2`] if the CPU has AVX2, else None.
+    #[inline(always)]
+    pub(super) fn single_layer<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            Some(unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) })
+        } else {
+            None
+        }
+    }
+
+    /// [`super::single_layer`] with [`packed_pass`], operation for operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn single_layer_avx2<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        let n = if N < MAX_INPUTS { N } else { x.len() };
+        let mut u = [0.0; N];
+        for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
+            *ui = c.forward(xi);
+        }
+        let (y, g) = packed_pass::<GRAD, N>(packed, n, &u);
+        let mut grad = [0.0; N];
+        if GRAD {
+            let out_slope = output_norm.inverse_slope();
+            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
+                *gp = gn * (out_slope * c.forward_slope());
+            }
+        }
+        (output_norm.inverse(y), grad)
+    }
+
+    /// [`super::packed_pass`] without the parameter gradient.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn packed_pass<const IN_GRAD: bool, const N: usize>(
+        packed: &[f64],
+        n: usize,
+        u: &[f64; N],
+    ) -> (f64, [f64; N]) {
+        let n = if N < MAX_INPUTS { N } else { n };
+        let stride = (n + 2) * LANES;
+        let (blocks, b_out) = packed.split_at(packed.len() - 1);
+        let mut ub = [zero(); N];
+        for (b, &x) in ub.iter_mut().zip(u) {
+            *b = splat(x);
+        }
+        let mut acc = zero();
+        let mut gacc = [zero(); N];
+        let one = splat(1.0);
+        // one block: [`super::packed_pass`]'s loop body
+        macro_rules! block {
+            ($blk:expr) => {{
+                let blk: &[f64] = $blk;
+                let mut a = load(&blk[n * LANES..]);
+                for (i, ui) in ub.iter().enumerate().take(n) {
+                    a = add(a, mul(load(&blk[i * LANES..]), *ui));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(a) };
+                let w_out = load(&blk[(n + 1) * LANES..]);
+                acc = add(acc, mul(w_out, a));
+                if IN_GRAD {
+                    let d = mul(w_out, sub(one, mul(a, a)));
+                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                        *g = add(*g, mul(load(&blk[i * LANES..]), d));
+                    }
+                }
+            }};
+        }
+        if blocks.len() < 2 * stride {
+            // one block (up to 8 neurons): apart from the pairs' code below, which made this
+            // case 20 % slower when it ran through it
+            for blk in blocks.chunks_exact(stride) {
+                block!(blk);
+            }
+        } else {
+            // two blocks at a time (16 lanes, 4 registers: the two chains of `tansig` side by
+            // side), each block's sums added in block order, then a last odd block alone
+            let cat = |x: V, y: V| W([x.0[0], x.0[1], y.0[0], y.0[1]]);
+            let lo = |x: W<4>| W([x.0[0], x.0[1]]);
+            let hi = |x: W<4>| W([x.0[2], x.0[3]]);
+            let mut pairs = blocks.chunks_exact(2 * stride);
+            for two in &mut pairs {
+                let (b0, b1) = two.split_at(stride);
+                let at = |i: usize| cat(load(&b0[i * LANES..]), load(&b1[i * LANES..]));
+                let mut a = at(n);
+                for (i, ui) in ub.iter().enumerate().take(n) {
+                    a = add(a, mul(at(i), cat(*ui, *ui)));
+                }
+                // SAFETY: the CPU has AVX2 (this function has the feature).
+                let a = unsafe { tansig(a) };
+                let w_out = at(n + 1);
+                let c = mul(w_out, a);
+                acc = add(add(acc, lo(c)), hi(c));
+                if IN_GRAD {
+                    let d = mul(w_out, sub(splat(1.0), mul(a, a)));
+                    for (i, g) in gacc.iter_mut().enumerate().take(n) {
+                        let c = mul(at(i), d);
+                        *g = add(add(*g, lo(c)), hi(c));
+                    }
+                }
+            }
+            for blk in pairs.remainder().chunks_exact(stride) {
+                block!(blk);
+            }
+        }
+        let mut grad = [0.0; N];
+        if IN_GRAD {
+            for (g, ga) in grad.iter_mut().zip(&gacc).take(n) {
+                *g = reduce(&store(*ga));
+            }
+        }
+        (b_out[0] + reduce(&store(acc)), grad)
+    }
+}
+
+/// Without AVX2 intrinsics (another CPU architecture, or Rust before 1.87): never.
+#[rustversion::attr(since(1.87), cfg(not(target_arch = "x86_64")))]
+mod avx2 {
+    use super::{Layout, MinMaxScaler, Normaliser};
+
+    #[inline(always)]
+    pub(super) fn forward_rows(
+        _layout: &Layout,
+        _params: &[f64],
+        _inputs: &[f64],
+        _out: &mut [f64],
+        _keep: Option<&mut [f64]>,
+    ) -> bool {
+        false
+    }
+
+    #[inline(always)]
+    pub(super) fn single_layer<const GRAD: bool, const N: usize>(
+        _packed: &[f64],
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        None
+    }
+}
+
+/// [`super::batch::forward_rows`] by the AVX2 kernel in intrinsics (module `avx2`) if the
+/// CPU has AVX2, returning true; else false (and nothing done).
+#[inline(always)]
+pub(super) fn forward_rows_avx2(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    keep: Option<&mut [f64]>,
+) -> bool {
+    avx2::forward_rows(layout, params, inputs, out, keep)
+}
+
 /// Normalised outputs for rows of normalised inputs (`inputs` row-major, one output per row
 /// into `out`); with `jacobian`, also the rows of d out / d params (row-major). This is the
 /// trainer's inner loop: [`batch_portable`] built for AVX-512F or AVX2 when the CPU has it,
@@ -603,6 +1137,9 @@ pub(super) fn single_layer_value<const N: usize>(
     if let Some(r) = avx512::single_layer::<false, N>(packed, input_norm, output_norm, x) {
         return r.0;
     }
+    if let Some(r) = avx2::single_layer::<false, N>(packed, input_norm, output_norm, x) {
+        return r.0;
+    }
     single_layer_portable_value::<N>(packed, input_norm, output_norm, x)
 }
 
@@ -616,6 +1153,9 @@ pub(super) fn single_layer_gradient<const N: usize>(
     x: &[f64],
 ) -> (f64, [f64; N]) {
     if let Some(r) = avx512::single_layer::<true, N>(packed, input_norm, output_norm, x) {
+        return r;
+    }
+    if let Some(r) = avx2::single_layer::<true, N>(packed, input_norm, output_norm, x) {
         return r;
     }
     single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x)
@@ -746,6 +1286,139 @@ mod tests {
                 }
             }
         }
+        for h in 1..=33 {
+            check::<1>(&mut rng, 1, h);
+            check::<2>(&mut rng, 2, h);
+            check::<MAX_INPUTS>(&mut rng, 5, h);
+        }
+    }
+
+    /// Values across and beyond `tansig`'s range: the clamp at 20, +-0, subnormals,
+    /// infinities, NaN, then uniform on [-25, 25) and log-uniform magnitudes of both signs.
+    #[cfg(target_arch = "x86_64")]
+    fn tansig_probe_values(rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+        use rand::Rng;
+        let mut values: Vec<f64> = vec![
+            0.0,
+            -0.0,
+            1e-310,
+            -1e-310,
+            1e-8,
+            -1e-8,
+            0.5,
+            -0.5,
+            19.999,
+            -19.999,
+            20.0,
+            -20.0,
+            20.001,
+            -20.001,
+            40.0,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        values.extend((0..8000).map(|_| rng.random_range(-25.0..25.0)));
+        values.extend((0..2000).map(|_| {
+            let m = 10f64.powf(rng.random_range(-12.0..3.0));
+            if rng.random_bool(0.5) { m } else { -m }
+        }));
+        values
+    }
+
+    /// The AVX2 kernel's `tansig` gives the portable `tansig`'s bits lane by lane (NaN for
+    /// NaN, with its sign). Runs on any CPU with AVX2 (the usual desktop), AVX-512F or not.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_tansig_equals_portable_bitwise() {
+        use rand::SeedableRng;
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1402);
+        let values = tansig_probe_values(&mut rng);
+        let mut checked = 0;
+        for chunk in values.chunks(LANES) {
+            let mut lanes = [0.0; LANES];
+            lanes[..chunk.len()].copy_from_slice(chunk);
+            // SAFETY: the CPU has AVX2 (checked above).
+            let got = unsafe { avx2::tansig_lanes(&lanes) };
+            for (x, g) in lanes.iter().zip(got) {
+                let want = tansig(*x);
+                let same = want.to_bits() == g.to_bits()
+                    || (want.is_nan()
+                        && g.is_nan()
+                        && want.is_sign_negative() == g.is_sign_negative());
+                assert!(same, "tansig({x:e}): {g:e} vs {want:e}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 10_000);
+    }
+
+    /// The AVX2 kernel (called directly, so that it is tested on AVX-512F machines too) gives
+    /// the portable pass's bits: value and input gradient, 1, 2 and 5 inputs, 1 to 33 neurons
+    /// (1, 10 and 20 among them), inputs inside and far outside the normalised range, where the
+    /// units saturate; and the dispatched entry points agree with both.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_pass_equals_portable_bitwise() {
+        use rand::{Rng, SeedableRng};
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        fn check<const N: usize>(rng: &mut rand_chacha::ChaCha8Rng, n: usize, h: usize) {
+            let layout = Layout::new(n, &[h]).expect("valid");
+            let params: Vec<f64> = (0..layout.n_params())
+                .map(|_| rng.random_range(-3.0..3.0))
+                .collect();
+            let packed = pack(&layout, &params);
+            let input_norm = Normaliser::new(vec![
+                MinMaxScaler::from_range(-2e-9, 8e-9)
+                    .expect("valid");
+                n
+            ]);
+            let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
+            for t in 0..200 {
+                let x: Vec<f64> = (0..n)
+                    .map(|_| {
+                        if t % 2 == 0 {
+                            rng.random_range(-2e-9..8e-9)
+                        } else {
+                            rng.random_range(-1e-7..1e-7)
+                        }
+                    })
+                    .collect();
+                // SAFETY: the CPU has AVX2 (checked by the caller).
+                let (ay, ag) = unsafe {
+                    avx2::single_layer_avx2::<true, N>(&packed, &input_norm, &output_norm, &x)
+                };
+                // SAFETY: as above.
+                let (av, _) = unsafe {
+                    avx2::single_layer_avx2::<false, N>(&packed, &input_norm, &output_norm, &x)
+                };
+                let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                assert!(py.is_finite(), "{n} inputs, {h} neurons");
+                for v in [ay, av, value, y] {
+                    assert_eq!(v.to_bits(), py.to_bits(), "{n} inputs, {h} neurons, {x:?}");
+                }
+                for i in 0..n {
+                    assert_eq!(ag[i].to_bits(), pg[i].to_bits(), "{n} inputs, {h} neurons");
+                    assert_eq!(g[i].to_bits(), pg[i].to_bits(), "{n} inputs, {h} neurons");
+                }
+            }
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1403);
         for h in 1..=33 {
             check::<1>(&mut rng, 1, h);
             check::<2>(&mut rng, 2, h);

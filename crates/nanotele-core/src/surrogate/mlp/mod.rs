@@ -27,6 +27,25 @@ mod kernels;
 mod layout;
 
 pub(crate) use batch::{forward_rows, jacobian_t_rows, padded};
+
+/// The trainer's forward pass over rows of normalised inputs (one hidden layer): the path in
+/// use, or with `baseline` the auto-vectorised one it replaced on AVX2 (the same bits). For
+/// the benchmarks' same-run baseline, not for use.
+#[doc(hidden)]
+pub fn forward_rows_for_bench(
+    layout: &Layout,
+    params: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+    keep: Option<&mut [f64]>,
+    baseline: bool,
+) {
+    if baseline {
+        batch::forward_rows_baseline(layout, params, inputs, out, keep);
+    } else {
+        forward_rows(layout, params, inputs, out, keep);
+    }
+}
 pub use kernels::tansig;
 pub(crate) use kernels::{Workspace, batch};
 pub use layout::Layout;
@@ -421,6 +440,19 @@ impl Mlp {
                 (y, g)
             }
             _ => self.eval_with_input_gradient(x),
+        }
+    }
+
+    /// [`Mlp::eval`] by the kernel before issue 14 (auto-vectorised, AVX-512F or AVX2 at most)
+    /// for a single hidden layer and 1 or 2 inputs, else the same as it; the same bits. For the
+    /// benchmarks' same-run baseline, not for use.
+    #[doc(hidden)]
+    pub fn eval_baseline(&self, x: &[f64]) -> f64 {
+        let (p, i, o) = (&self.packed, &self.input_norm, &self.output_norm);
+        match (self.layout.hidden.len(), self.layout.n_inputs, x.len()) {
+            (1, 1, 1) => kernels::single_layer_portable_value::<1>(p, i, o, x),
+            (1, 2, 2) => kernels::single_layer_portable_value::<2>(p, i, o, x),
+            _ => self.eval(x),
         }
     }
 
