@@ -81,6 +81,34 @@ pub fn tansig(n: f64) -> f64 {
     ((1.0 - e) / (1.0 + e)).copysign(n)
 }
 
+/// psi(x) (and with `GRAD` d psi / dx) from a pass in normalised units: `x` normalised,
+/// `pass(n, u)` on the `n` normalised inputs, its output and input gradient scaled back. Shared
+/// by the AVX2 and AVX-512 evaluations (inlined into each, the closure defined inside their
+/// `target_feature` functions, so each compiles it with its own features: the same operations
+/// as the portable [`single_layer`], the same bits).
+#[inline(always)]
+fn scaled<const GRAD: bool, const N: usize>(
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+    pass: impl FnOnce(usize, &[f64; N]) -> (f64, [f64; N]),
+) -> (f64, [f64; N]) {
+    let n = if N < MAX_INPUTS { N } else { x.len() };
+    let mut u = [0.0; N];
+    for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
+        *ui = c.forward(xi);
+    }
+    let (y, g) = pass(n, &u);
+    let mut grad = [0.0; N];
+    if GRAD {
+        let out_slope = output_norm.inverse_slope();
+        for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
+            *gp = gn * (out_slope * c.forward_slope());
+        }
+    }
+    (output_norm.inverse(y), grad)
+}
+
 /// Dot product with a fixed summation order: `LANES` partial sums (element `j` goes to
 /// partial sum `j % LANES`), added up in index order. The single-layer fast path sums the
 /// same way, so every evaluation path gives the same bits.
@@ -442,20 +470,9 @@ mod avx512 {
         output_norm: &MinMaxScaler,
         x: &[f64],
     ) -> (f64, [f64; N]) {
-        let n = if N < MAX_INPUTS { N } else { x.len() };
-        let mut u = [0.0; N];
-        for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
-            *ui = c.forward(xi);
-        }
-        let (y, g) = packed_pass::<GRAD, N>(packed, n, &u);
-        let mut grad = [0.0; N];
-        if GRAD {
-            let out_slope = output_norm.inverse_slope();
-            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
-                *gp = gn * (out_slope * c.forward_slope());
-            }
-        }
-        (output_norm.inverse(y), grad)
+        super::scaled::<GRAD, N>(input_norm, output_norm, x, |n, u| {
+            packed_pass::<GRAD, N>(packed, n, u)
+        })
     }
 
     /// [`super::packed_pass`] without the parameter gradient.
@@ -897,20 +914,9 @@ mod avx2 {
         output_norm: &MinMaxScaler,
         x: &[f64],
     ) -> (f64, [f64; N]) {
-        let n = if N < MAX_INPUTS { N } else { x.len() };
-        let mut u = [0.0; N];
-        for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
-            *ui = c.forward(xi);
-        }
-        let (y, g) = packed_pass::<GRAD, N>(packed, n, &u);
-        let mut grad = [0.0; N];
-        if GRAD {
-            let out_slope = output_norm.inverse_slope();
-            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(input_norm.columns()) {
-                *gp = gn * (out_slope * c.forward_slope());
-            }
-        }
-        (output_norm.inverse(y), grad)
+        super::scaled::<GRAD, N>(input_norm, output_norm, x, |n, u| {
+            packed_pass::<GRAD, N>(packed, n, u)
+        })
     }
 
     /// [`super::packed_pass`] without the parameter gradient.
@@ -1198,6 +1204,8 @@ pub(super) fn single_layer<const GRAD: bool, const N: usize>(
     output_norm: &MinMaxScaler,
     x: &[f64],
 ) -> (f64, [f64; N]) {
+    // not through [`scaled`]: its closure would be compiled outside the multiversioned
+    // targets' features (the pass then runs as baseline SSE2 code, twice as slow)
     let n = if N < MAX_INPUTS { N } else { x.len() };
     let mut u = [0.0; N];
     for ((ui, &xi), c) in u.iter_mut().zip(&x[..n]).zip(input_norm.columns()) {
