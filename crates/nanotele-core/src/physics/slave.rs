@@ -685,8 +685,8 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         true
     }
 
-    /// One step with the tabulated reference stiffness nearest the local one, coarse or long
-    /// (`long`), kept when smooth (true); false and nothing changed when the step is refused
+    /// One step with the tabulated reference stiffness nearest the local one, long, coarse,
+    /// tabulated fine or half (`kind`, each from its own table), kept when smooth (true); false and nothing changed when the step is refused
     /// beforehand (the ringing could reach the contact edge or the fine zone, the stiffness
     /// is off the table) or afterwards (the contact state, the meniscus or the law's state
     /// changed, the step ended in the fine zone, or the stiffness moved beyond the tolerance).
