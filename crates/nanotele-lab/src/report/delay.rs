@@ -6,6 +6,7 @@
 
 use super::html::FigureRef;
 use crate::figure::{Figure, Series, render};
+use crate::output::OutputError;
 use crate::sweep::{self, SweepError};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -171,6 +172,12 @@ pub fn section(out: &Path, with_afm: bool, stop: &AtomicBool) -> Result<DelaySec
     }
     let mut tables = Vec::new();
     let mut figures = Vec::new();
+    // beside the report's other figures (`out/figures`, linked from the page as figures/...)
+    let figure_dir = out.join("figures");
+    std::fs::create_dir_all(&figure_dir).map_err(|source| OutputError::Io {
+        path: figure_dir.display().to_string(),
+        source,
+    })?;
     for (i, task) in order.iter().enumerate() {
         let mine: Vec<&Point> = points.iter().filter(|p| &p.task == task).collect();
         let mut delays: Vec<f64> = Vec::new();
@@ -245,8 +252,8 @@ pub fn section(out: &Path, with_afm: bool, stop: &AtomicBool) -> Result<DelaySec
                 ),
                 ..Figure::default()
             };
-            let (png, svg) = render(&fig, out)?;
-            figures.push(FigureRef::load(&fig.title, &fig.caption, &png, &svg)?);
+            let (png, svg) = render(&fig, &figure_dir)?;
+            figures.push(FigureRef::load(&fig.title, &fig.caption, &png, &svg)?.under("figures"));
         }
     }
     Ok(DelaySection {
@@ -275,6 +282,8 @@ mod tests {
         assert_eq!(none[0], "stable, 5000 N/m, 0.000 N, 0.00e0 J");
         assert!(none[1].starts_with("unstable"), "{}", none[1]);
         assert_eq!(d.figures.len(), 2);
-        assert!(dir.path().join("delay_0_felt.png").exists());
+        assert!(dir.path().join("figures/delay_0_felt.png").exists());
+        assert!(!dir.path().join("delay_0_felt.png").exists());
+        assert_eq!(d.figures[0].png, "figures/delay_0_felt.png");
     }
 }
