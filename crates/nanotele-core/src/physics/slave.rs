@@ -698,18 +698,19 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         let a0 = self.law.contact_separation();
         let z0 = self.state;
         let h0 = self.separation_of(&z0);
+        // With tabulated fine steps, long steps are taken in contact only: out of contact, in
+        // the near field before the snap-in, they moved its instant (the snap-in sample 2.4 %
+        // of the peak off the run 10x finer, docs/model.md), and coarse steps there are few.
+        // (Refused before the force law is evaluated: the coarse steps that follow evaluate it.)
+        if kind == Step::Long && h0 > a0 && self.fine_table.is_some() {
+            return false;
+        }
         let (f_h0, g_local) = self.law.force_and_gradient(h0);
         let formed = self.meniscus.formed;
         let fm = self.meniscus.force();
         // A tabulated fine step is far shorter than the tip mode's half period: its ends see
         // a bounce, and it neither needs room nor avoids the fine zone.
         let fine = matches!(kind, Step::Fine | Step::Half);
-        // With tabulated fine steps, long steps are taken in contact only: out of contact, in
-        // the near field before the snap-in, they moved its instant (the snap-in sample 2.4 %
-        // of the peak off the run 10x finer, docs/model.md), and coarse steps there are few.
-        if kind == Step::Long && h0 > a0 && self.fine_table.is_some() {
-            return false;
-        }
         if !fine && !self.room_for(kind, u, z0, h0, f_h0, g_local) {
             return false;
         }

@@ -1131,8 +1131,21 @@ fn batch_packed<const N: usize>(
     }
 }
 
-/// psi(x) of a single-hidden-layer network without the gradient: [`avx512::single_layer`]
-/// where the CPU has AVX-512F, else [`single_layer_portable_value`] (same bits everywhere).
+/// The hand-written kernel for this CPU: [`avx512::single_layer`] where it has AVX-512F, else
+/// [`avx2::single_layer`] where it has AVX2, else None (same bits as the portable path).
+#[inline(always)]
+fn single_layer_simd<const GRAD: bool, const N: usize>(
+    packed: &[f64],
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> Option<(f64, [f64; N])> {
+    avx512::single_layer::<GRAD, N>(packed, input_norm, output_norm, x)
+        .or_else(|| avx2::single_layer::<GRAD, N>(packed, input_norm, output_norm, x))
+}
+
+/// psi(x) of a single-hidden-layer network without the gradient: [`single_layer_simd`], else
+/// [`single_layer_portable_value`] (same bits everywhere).
 #[inline]
 pub(super) fn single_layer_value<const N: usize>(
     packed: &[f64],
@@ -1140,17 +1153,14 @@ pub(super) fn single_layer_value<const N: usize>(
     output_norm: &MinMaxScaler,
     x: &[f64],
 ) -> f64 {
-    if let Some(r) = avx512::single_layer::<false, N>(packed, input_norm, output_norm, x) {
-        return r.0;
+    match single_layer_simd::<false, N>(packed, input_norm, output_norm, x) {
+        Some(r) => r.0,
+        None => single_layer_portable_value::<N>(packed, input_norm, output_norm, x),
     }
-    if let Some(r) = avx2::single_layer::<false, N>(packed, input_norm, output_norm, x) {
-        return r.0;
-    }
-    single_layer_portable_value::<N>(packed, input_norm, output_norm, x)
 }
 
-/// psi(x) and d psi / dx of a single-hidden-layer network: [`avx512::single_layer`] where the
-/// CPU has AVX-512F, else [`single_layer_portable_gradient`] (same bits everywhere).
+/// psi(x) and d psi / dx of a single-hidden-layer network: [`single_layer_simd`], else
+/// [`single_layer_portable_gradient`] (same bits everywhere).
 #[inline]
 pub(super) fn single_layer_gradient<const N: usize>(
     packed: &[f64],
@@ -1158,17 +1168,13 @@ pub(super) fn single_layer_gradient<const N: usize>(
     output_norm: &MinMaxScaler,
     x: &[f64],
 ) -> (f64, [f64; N]) {
-    if let Some(r) = avx512::single_layer::<true, N>(packed, input_norm, output_norm, x) {
-        return r;
-    }
-    if let Some(r) = avx2::single_layer::<true, N>(packed, input_norm, output_norm, x) {
-        return r;
-    }
-    single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x)
+    single_layer_simd::<true, N>(packed, input_norm, output_norm, x)
+        .unwrap_or_else(|| single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x))
 }
 
 /// [`single_layer`] without the gradient, built for AVX-512F or AVX2 when the CPU has it: the
-/// path before issue 14 (auto-vectorised), kept for CPUs without AVX-512F.
+/// path before issue 14 (auto-vectorised), kept for CPUs without AVX2 (and as the benches'
+/// baseline).
 #[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 #[inline]
 pub(super) fn single_layer_portable_value<const N: usize>(
@@ -1182,7 +1188,7 @@ pub(super) fn single_layer_portable_value<const N: usize>(
 
 /// [`single_layer`] with the gradient, built for AVX2 when the CPU has it (the auto-vectorised
 /// AVX-512F build of it measured slower): the path before issue 14, kept for CPUs without
-/// AVX-512F and as the benchmarks' baseline.
+/// AVX2 and as the benchmarks' baseline.
 #[multiversion(targets("x86_64+avx2"))]
 #[inline]
 pub(super) fn single_layer_portable_gradient<const N: usize>(
