@@ -22,10 +22,57 @@ pub struct Discretisation<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> Discretisation<N, M> {
-    /// Discretise over step `h` [s].
+    /// Discretise over step `h` [s]. The augmented matrix's exponential is nalgebra's
+    /// `DMatrix::exp`, or where it is 8 x 8 (the slave side, N = 4, M = 2) and the CPU has the
+    /// product kernel it reproduces, the same exponential on the stack with the same bits
+    /// ([`super::expm`]), about 5 times faster.
     pub fn new(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, M>, h: f64) -> Self {
+        if N + 2 * M == 8 {
+            if let Some(d) = Self::new_fixed::<8>(a, b, h) {
+                return d;
+            }
+        }
+        Self::new_dynamic(a, b, h)
+    }
+
+    /// [`Discretisation::new`] through nalgebra's dynamic exponential (the reference path).
+    pub fn new_dynamic(a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, M>, h: f64) -> Self {
         let n = N + 2 * M;
-        let mut big = DMatrix::<f64>::zeros(n, n);
+        let e = Self::augmented::<nalgebra::Dyn>(a, b, h, DMatrix::zeros(n, n)).exp();
+        Self::from_exponential(h, |i, j| e[(i, j)])
+    }
+
+    /// Through the fixed-size exponential of `K = N + 2 M` rows (checked here, since stable
+    /// Rust cannot write `N + 2 * M` as a type): None where [`super::expm::exp`] is.
+    fn new_fixed<const K: usize>(
+        a: &SMatrix<f64, N, N>,
+        b: &SMatrix<f64, N, M>,
+        h: f64,
+    ) -> Option<Self>
+    where
+        nalgebra::Const<K>: nalgebra::DimMin<nalgebra::Const<K>, Output = nalgebra::Const<K>>,
+    {
+        assert_eq!(
+            K,
+            N + 2 * M,
+            "augmented matrix of {N} states and {M} inputs"
+        );
+        let big = Self::augmented::<nalgebra::Const<K>>(a, b, h, SMatrix::<f64, K, K>::zeros());
+        let e = super::expm::exp(&big)?;
+        Some(Self::from_exponential(h, |i, j| e[(i, j)]))
+    }
+
+    /// The augmented matrix `[[A, B, 0], [0, 0, I/h], [0, 0, 0]] h` written into `big`
+    /// (zeros of N + 2 M rows).
+    fn augmented<D: nalgebra::Dim>(
+        a: &SMatrix<f64, N, N>,
+        b: &SMatrix<f64, N, M>,
+        h: f64,
+        mut big: nalgebra::OMatrix<f64, D, D>,
+    ) -> nalgebra::OMatrix<f64, D, D>
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<D, D>,
+    {
         for i in 0..N {
             for j in 0..N {
                 big[(i, j)] = a[(i, j)] * h;
@@ -37,17 +84,21 @@ impl<const N: usize, const M: usize> Discretisation<N, M> {
         for j in 0..M {
             big[(N + j, N + M + j)] = 1.0; // (I/h) * h
         }
-        let e = big.exp();
+        big
+    }
+
+    /// Phi, Gamma0 and Gamma1 read from the augmented exponential `e(i, j)`.
+    fn from_exponential(h: f64, e: impl Fn(usize, usize) -> f64) -> Self {
         let mut phi = SMatrix::<f64, N, N>::zeros();
         let mut gamma0 = SMatrix::<f64, N, M>::zeros();
         let mut gamma1 = SMatrix::<f64, N, M>::zeros();
         for i in 0..N {
             for j in 0..N {
-                phi[(i, j)] = e[(i, j)];
+                phi[(i, j)] = e(i, j);
             }
             for j in 0..M {
-                gamma0[(i, j)] = e[(i, N + j)];
-                gamma1[(i, j)] = e[(i, N + M + j)];
+                gamma0[(i, j)] = e(i, N + j);
+                gamma1[(i, j)] = e(i, N + M + j);
             }
         }
         Self {

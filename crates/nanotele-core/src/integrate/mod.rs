@@ -26,6 +26,7 @@
 
 mod etd2;
 mod exact;
+mod expm;
 mod rk4;
 mod stiffness_table;
 
