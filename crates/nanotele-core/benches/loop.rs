@@ -113,10 +113,52 @@ fn slave_snap_in_5_samples(bencher: divan::Bencher, integrator: &str) {
 }
 
 /// The whole default run: 3 s of the indentation task at 1 kHz (since issue 14b: tabulated
-/// fine steps and long steps in contact).
+/// fine steps and long steps in contact). Warm: from the second run of the process on, the
+/// stiffness tables' entries come from the process-wide cache (as in a sweep or a benchmark
+/// loop); `default_run_3_s_cold` is the first run of a process.
 #[divan::bench(sample_count = 20)]
 fn default_run_3_s() -> usize {
     run_indentation(&Scenario::default()).rows.len()
+}
+
+/// The whole default run from a cold start: the tables' cache emptied before each run (so it
+/// builds its ~700 entries, as the first run of a process does).
+#[divan::bench(sample_count = 20, sample_size = 1)]
+fn default_run_3_s_cold(bencher: divan::Bencher) {
+    bencher
+        .with_inputs(nanotele_core::integrate::clear_table_cache)
+        .bench_values(|()| run_indentation(&Scenario::default()).rows.len());
+}
+
+/// One discretisation of the slave side (8 x 8 augmented exponential) over a tabulated fine
+/// step (250 ns) with 100 N/m folded in: the fixed-size exponential (`fixed`, same bits) and
+/// nalgebra's dynamic one (`dynamic`, before this), and the far-field step (1 ms, the most
+/// squarings).
+#[divan::bench(args = ["fixed-250ns", "dynamic-250ns", "fixed-1ms", "dynamic-1ms"])]
+fn discretisation_8x8(bencher: divan::Bencher, path: &str) {
+    use nanotele_core::integrate::Discretisation;
+    let s = Scenario::default();
+    let sl = SlaveSide::from_scenario(&s);
+    let (a, b) = SlaveSide::<nanotele_core::physics::tip_sample::ContactLaw>::matrices(
+        &sl.stage,
+        &sl.cantilever,
+    );
+    let mut ag = a;
+    for j in [0, 2] {
+        for r in 0..4 {
+            ag[(r, j)] -= 100.0 * b[(r, 1)];
+        }
+    }
+    let h = if path.ends_with("1ms") { 1e-3 } else { 250e-9 };
+    let fixed = path.starts_with("fixed");
+    bencher.bench_local(|| {
+        let ag = divan::black_box(&ag);
+        if fixed {
+            Discretisation::new(ag, &b, h)
+        } else {
+            Discretisation::new_dynamic(ag, &b, h)
+        }
+    });
 }
 
 /// The whole default run without long steps (`sampling.long_substep_s = 0`).

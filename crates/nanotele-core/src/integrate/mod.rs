@@ -33,4 +33,6 @@ mod stiffness_table;
 pub use etd2::Etd2;
 pub use exact::Discretisation;
 pub use rk4::rk4_step;
-pub use stiffness_table::{StiffnessTable, TABLE_RANGE_N_PER_M};
+pub use stiffness_table::{
+    StiffnessTable, TABLE_CACHE_CAPACITY, TABLE_RANGE_N_PER_M, clear_table_cache, table_cache_len,
+};

@@ -289,14 +289,17 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
                 )
             }),
             far_table: long.then(|| {
-                StiffnessTable::new(
+                StiffnessTable::new_with_fine_core(
                     a,
                     b,
                     Vector4::new(1.0, 0.0, 1.0, 0.0),
                     t,
-                    settings.stiffness_grid,
+                    (
+                        settings.stiffness_grid,
+                        FAR_FIELD_GRID_N_PER_M,
+                        FAR_FIELD_RANGE_N_PER_M,
+                    ),
                 )
-                .with_fine_core(FAR_FIELD_GRID_N_PER_M, FAR_FIELD_RANGE_N_PER_M)
             }),
             long_dt: h_long,
             n_long,
@@ -482,6 +485,91 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
         }
     }
 
+    /// The side's stiffness tables (coarse, then long, far-field, tabulated fine and half
+    /// steps where present).
+    fn tables(&self) -> impl Iterator<Item = &StiffnessTable<4>> {
+        std::iter::once(&self.table).chain(
+            [
+                &self.long_table,
+                &self.far_table,
+                &self.fine_table,
+                &self.half_table,
+            ]
+            .into_iter()
+            .flatten(),
+        )
+    }
+
+    /// Entries built so far in the side's stiffness tables (by it, its clones, or any side
+    /// sharing them, see [`StiffnessTable`]).
+    pub fn table_entries_built(&self) -> usize {
+        self.tables().map(StiffnessTable::built).sum()
+    }
+
+    /// Range of the force law's stiffness dF_e/dh [N/m] over the separations a run can reach:
+    /// from the deepest penetration the side allows (the tip radius from a scenario; else 1 um)
+    /// to 1 um out of contact, on a geometric grid of 2000 distances either side of the contact
+    /// separation a0 (and a0 itself), with the far-field part (h - a0 beyond `far_field_m`)
+    /// apart: ((lo, hi), (far lo, far hi)). For a law with a memory (JKR, Maugis-Dugdale,
+    /// viscoelastic) the stiffness of its present state.
+    pub fn stiffness_range(&self) -> ((f64, f64), (f64, f64)) {
+        let a0 = self.law.contact_separation();
+        let depth = self.max_penetration.min(1e-6);
+        let (mut all, mut far) = ((f64::INFINITY, f64::NEG_INFINITY), (0.0f64, 0.0f64));
+        let n = 2000;
+        let mut visit = |h: f64| {
+            let g = self.law.gradient(h);
+            if !g.is_finite() {
+                return;
+            }
+            all = (all.0.min(g), all.1.max(g));
+            if h - a0 > self.settings.far_field {
+                far = (far.0.min(g), far.1.max(g));
+            }
+        };
+        visit(a0);
+        for k in 0..=n {
+            let d = 1e-15 * (1e9f64).powf(k as f64 / n as f64); // 1 fm to 1 um
+            visit(a0 + d);
+            if d <= depth {
+                visit(a0 - d);
+            }
+        }
+        visit(a0 - depth);
+        (all, far)
+    }
+
+    /// Build every stiffness-table entry over [`SlaveSide::stiffness_range`] (with a margin of
+    /// 1 % of it), so that a run inside that range builds none (the real-time engine calls it
+    /// before its loop starts: an entry costs about 1 us, a contact bounce visits tens).
+    /// Returns the entries built now.
+    pub fn prefill_tables(&self) -> usize {
+        let ((lo, hi), (far_lo, far_hi)) = self.stiffness_range();
+        if lo > hi {
+            return 0;
+        }
+        let m = 0.01 * (hi - lo);
+        let mut built = 0;
+        // (the long steps are taken in contact only with tabulated fine steps, but out of
+        // contact too without them: the whole range for every table but the far field's)
+        for t in [
+            Some(&self.table),
+            self.long_table.as_ref(),
+            self.fine_table.as_ref(),
+            self.half_table.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            built += t.prefill(lo - m, hi + m);
+        }
+        if let Some(t) = &self.far_table {
+            let mf = 0.01 * (far_hi - far_lo);
+            built += t.prefill(far_lo - mf, far_hi + mf);
+        }
+        built
+    }
+
     /// Integration settings.
     pub fn settings(&self) -> &Integration {
         &self.settings
@@ -550,7 +638,7 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
     fn far_field_steps(&mut self, u: f64, r: &mut SampleReport) -> bool {
         let a0 = self.law.contact_separation();
         let (gap, fm) = (self.gap, self.meniscus.force());
-        let Some(table) = self.far_table.as_mut() else {
+        let Some(table) = self.far_table.as_ref() else {
             return false;
         };
         let law = &self.law;
@@ -715,19 +803,19 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             return false;
         }
         let (table, dt) = match kind {
-            Step::Long => match self.long_table.as_mut() {
+            Step::Long => match self.long_table.as_ref() {
                 Some(t) => (t, self.long_dt),
                 None => return false,
             },
-            Step::Fine => match self.fine_table.as_mut() {
+            Step::Fine => match self.fine_table.as_ref() {
                 Some(t) => (t, self.fine_table_dt),
                 None => return false,
             },
-            Step::Half => match self.half_table.as_mut() {
+            Step::Half => match self.half_table.as_ref() {
                 Some(t) => (t, 0.5 * self.fine_table_dt),
                 None => return false,
             },
-            Step::Coarse => (&mut self.table, self.coarse_dt),
+            Step::Coarse => (&self.table, self.coarse_dt),
         };
         if let Some((i, g)) = table.index(g_local) {
             let d = table.get(i, g);
@@ -976,6 +1064,77 @@ mod tests {
         assert!(e_tab < 2e-3, "tabulated fine steps: {e_tab:e}");
         assert!(e_exp > 4e-3, "explicit fine steps: {e_exp:e}");
         assert!(n_tab < n_exp, "{n_tab} sub-steps against {n_exp}");
+    }
+
+    /// The tables' entries (the fixed-size exponential where the CPU allows) have the bits of
+    /// the reference dynamic path, for every step length of the default integrator and
+    /// stiffnesses across the table.
+    #[test]
+    fn table_entries_have_the_bits_of_the_dynamic_exponential() {
+        let s = Scenario::default();
+        let sl = SlaveSide::from_scenario(&s);
+        let (a, b) = SlaveSide::<ContactLaw>::matrices(&sl.stage, &sl.cantilever);
+        let bits = |d: &Discretisation<4, 2>| {
+            d.phi
+                .iter()
+                .chain(&d.gamma0)
+                .chain(&d.gamma1)
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
+        for h in [1e-3, 100e-6, 10e-6, 250e-9, 125e-9, 5e-9] {
+            for g in [-700.0, -3.5, -1e-3, 0.0, 0.5, 40.0, 288.0, 4000.0] {
+                let mut ag = a;
+                for j in [0, 2] {
+                    for r in 0..4 {
+                        ag[(r, j)] -= g * b[(r, 1)];
+                    }
+                }
+                let fixed = Discretisation::new(&ag, &b, h);
+                let dynamic = Discretisation::new_dynamic(&ag, &b, h);
+                assert_eq!(bits(&fixed), bits(&dynamic), "h = {h:e}, g = {g}");
+            }
+        }
+    }
+
+    /// After [`SlaveSide::prefill_tables`], a run through the snap-in, a bounce and a press
+    /// into the sample (the staircase of `tabulated_fine_steps_follow_the_snap_in`, then a
+    /// faster press) builds no table entry; without the prefill it builds some. (A cantilever
+    /// mass of its own: stores no other test shares.)
+    #[test]
+    fn prefilled_tables_build_nothing_in_the_loop() {
+        let mut s = Scenario::default();
+        s.cantilever.mass_kg = 4.5e-11 * (1.0 + 1e-9);
+        let run = |sl: &mut SlaveSide| {
+            let u = |k: usize| {
+                9e-9 + 15e-9 * k as f64 * 1e-3 + 2e-9 * (k.saturating_sub(60)) as f64 * 0.05
+            };
+            sl.settle(u(0));
+            for k in 0..200 {
+                sl.advance(u(k)).unwrap();
+            }
+            assert!(
+                sl.separation() < sl.law_contact_separation() - 1e-9,
+                "pressed in"
+            );
+        };
+        let mut cold = SlaveSide::from_scenario(&s);
+        assert_eq!(cold.table_entries_built(), 0);
+        s.cantilever.mass_kg = 4.5e-11 * (1.0 + 2e-9);
+        let mut sl = SlaveSide::from_scenario(&s);
+        let n = sl.prefill_tables();
+        assert!(n > 100, "{n} entries");
+        assert_eq!(sl.table_entries_built(), n);
+        assert_eq!(sl.prefill_tables(), 0);
+        run(&mut sl);
+        assert_eq!(sl.table_entries_built(), n, "entries built in the loop");
+        run(&mut cold);
+        assert!(cold.table_entries_built() > 0);
+        let ((lo, hi), (far_lo, far_hi)) = sl.stiffness_range();
+        eprintln!(
+            "prefilled {n} entries over {lo:.1}..{hi:.1} N/m (far field {far_lo:.2e}..{far_hi:.2e}); cold run built {}",
+            cold.table_entries_built()
+        );
     }
 
     /// Static slave gain K / (K + k_p) in free motion.
