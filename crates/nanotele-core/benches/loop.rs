@@ -130,6 +130,19 @@ fn default_run_3_s_cold(bencher: divan::Bencher) {
         .bench_values(|()| run_indentation(&Scenario::default()).rows.len());
 }
 
+/// `SlaveSide::prefill_tables` from a cold cache (what the real-time engine does before its
+/// loop: every entry over the law's stiffness range, about 5000 with the defaults).
+#[divan::bench(sample_count = 10, sample_size = 1)]
+fn slave_prefill_tables_cold(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    bencher
+        .with_inputs(|| {
+            nanotele_core::integrate::clear_table_cache();
+            SlaveSide::from_scenario(&s)
+        })
+        .bench_local_values(|sl: SlaveSide| sl.prefill_tables());
+}
+
 /// One discretisation of the slave side (8 x 8 augmented exponential) over a tabulated fine
 /// step (250 ns) with 100 N/m folded in: the fixed-size exponential (`fixed`, same bits) and
 /// nalgebra's dynamic one (`dynamic`, before this), and the far-field step (1 ms, the most

@@ -326,11 +326,16 @@ pub struct Engine<E: Environment> {
     send_errors: u64,
     energies: PortEnergies,
     held_force: Option<Held>,
+    prefilled: usize,
 }
 
 impl<E: Environment> Engine<E> {
-    /// The engine of scenario `s` around environment `env`.
+    /// The engine of scenario `s` around environment `env`. What the environment would build
+    /// lazily inside a period (the slave side's stiffness-table entries: one ~0.8 ms overrun
+    /// at the first bounce at 10 kHz before) is built here, before the loop starts
+    /// ([`Environment::prefill`]).
     pub fn new(s: &Scenario, env: E) -> Self {
+        let prefilled = env.prefill();
         let t = s.period_s();
         let duration_periods = s.realtime.duration_periods(t);
         let capacity = duration_periods + u64::from(s.realtime.watchdog_periods) + 1;
@@ -356,7 +361,13 @@ impl<E: Environment> Engine<E> {
             send_errors: 0,
             energies: PortEnergies::default(),
             held_force: None,
+            prefilled,
         }
+    }
+
+    /// Items the environment built ahead in [`Engine::new`] (stiffness-table entries).
+    pub fn prefilled(&self) -> usize {
+        self.prefilled
     }
 
     /// Record the address actually bound (for the summary).

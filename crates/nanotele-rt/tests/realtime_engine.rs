@@ -589,3 +589,45 @@ fn a_non_finite_force_faults_the_session_and_names_the_fault() {
     );
     assert!(rt.rows.iter().all(|r| r.device_force_n.is_finite()));
 }
+
+/// The engine builds the slave side's stiffness-table entries before its loop starts: a
+/// session at 10 kHz through the snap-in and the bounces builds none inside a period (before,
+/// the first bounce built tens, one ~0.8 ms overrun). A cantilever mass of its own, so that no
+/// other test fills the same tables meanwhile.
+#[test]
+fn no_table_entry_is_built_inside_the_loop() {
+    let set = ["sampling.rate_hz=10000", "task.duration_s=1.0"];
+    // the trajectory from the default cantilever (its tables are not the session's)
+    let off = nanotele_core::sim::run(&neutral(&set)).unwrap();
+    let s = neutral(&[set[0], set[1], "cantilever.mass_kg=4.5000000001e-11"]);
+    assert!(off.summary.first_contact_s.is_some());
+    let xs: Vec<f64> = off.rows.iter().map(|r| r.encoder_position_m).collect();
+    let clock = Rc::new(MockClock::at(0));
+    let mut t = MemoryTransport::new(clock.clone());
+    let p = period_ns(&s);
+    for (k, &x) in xs.iter().enumerate() {
+        t.deliver(START_NS + k as u64 * p, driver(), state(k as u64, x));
+    }
+    let mut engine = Engine::new(&s, AfmEnvironment::new(&s));
+    let built = engine.haptic_loop().env.slave.table_entries_built();
+    assert_eq!(engine.prefilled(), built);
+    let outcome = run(
+        &mut engine,
+        &*clock,
+        &mut t,
+        RunnerTiming::new(&s),
+        &AtomicBool::new(false),
+    );
+    assert!(matches!(outcome, RunOutcome::Finished), "{outcome:?}");
+    assert_eq!(
+        engine.haptic_loop().env.slave.table_entries_built(),
+        built,
+        "entries built inside the loop"
+    );
+    assert!(
+        engine.rows().iter().any(|r| r.tip_force_n > 0.0),
+        "in contact"
+    );
+    assert!(built > 100, "{built}");
+    assert_eq!(engine.haptic_loop().env.slave.prefill_tables(), 0);
+}

@@ -81,6 +81,10 @@ impl Environment for AfmEnvironment {
 
     crate::identify_by_copy!();
 
+    fn prefill(&self) -> usize {
+        self.slave.prefill_tables()
+    }
+
     fn penetration(&self) -> f64 {
         self.slave.law_contact_separation() - self.slave.separation()
     }

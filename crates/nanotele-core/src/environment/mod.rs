@@ -81,6 +81,14 @@ pub trait Environment {
     /// Internal quantities for the record.
     fn record(&self) -> EnvironmentRecord;
 
+    /// Build ahead whatever the environment would otherwise build lazily inside a sample
+    /// (the slave side's stiffness-table entries, [`crate::physics::slave::SlaveSide::prefill_tables`]),
+    /// so that no sample of a real-time loop pays for it. Returns how many items were built (0
+    /// by default: nothing to build).
+    fn prefill(&self) -> usize {
+        0
+    }
+
     /// Miller's alpha identified from the environment's own response on copies of it (and of
     /// the loop's velocity estimator `velocity`, as it was before this sample), around device
     /// position `x` [m] and velocity `v` [m/s] ([`crate::passivity::identify`]); `None` where

@@ -116,4 +116,8 @@ impl Environment for AnyEnvironment {
     fn record(&self) -> EnvironmentRecord {
         each!(self, e => e.record())
     }
+
+    fn prefill(&self) -> usize {
+        each!(self, e => e.prefill())
+    }
 }

@@ -28,6 +28,10 @@ impl<E: Environment> Environment for Shadowed<E> {
         self.shadow.penetration()
     }
 
+    fn prefill(&self) -> usize {
+        self.shadow.prefill() + self.rendered.prefill()
+    }
+
     fn record(&self) -> EnvironmentRecord {
         self.shadow.record()
     }

@@ -509,8 +509,8 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
     /// Range of the force law's stiffness dF_e/dh [N/m] over the separations a run can reach:
     /// from the deepest penetration the side allows (the tip radius from a scenario; else 1 um)
     /// to 1 um out of contact, on a geometric grid of 2000 distances either side of the contact
-    /// separation a0 (and a0 itself), with the far-field part (h - a0 beyond `far_field_m`)
-    /// apart: ((lo, hi), (far lo, far hi)). For a law with a memory (JKR, Maugis-Dugdale,
+    /// separation a0 (and a0 itself, the deepest point and the far field's edge), with the
+    /// far-field part (h - a0 beyond `far_field_m`) apart: ((lo, hi), (far lo, far hi)). For a law with a memory (JKR, Maugis-Dugdale,
     /// viscoelastic) the stiffness of its present state.
     pub fn stiffness_range(&self) -> ((f64, f64), (f64, f64)) {
         let a0 = self.law.contact_separation();
@@ -536,6 +536,11 @@ impl<L: TipSampleForce + Clone> SlaveSide<L> {
             }
         }
         visit(a0 - depth);
+        // the far field's edge (its largest van der Waals stiffness), just beyond it
+        let edge = a0 + self.settings.far_field;
+        if edge.is_finite() {
+            visit(edge + edge * 4.0 * f64::EPSILON);
+        }
         (all, far)
     }
 
