@@ -8,7 +8,12 @@
 //!   only (`sampling.long_substep_s = 0`), in the same run;
 //! - the snap-in (five samples of a 15 nm/s staircase approach), the contact sample and the
 //!   whole runs with the default tabulated fine steps of issue 14b beside the explicit fine
-//!   steps of before (`sampling.fine_table_substep_s = 0`), in the same run.
+//!   steps of before (`sampling.fine_table_substep_s = 0`), in the same run;
+//! - the whole default run warm (`default_run_3_s`: the stiffness tables' entries from the
+//!   process-wide cache after the first run) and cold (`default_run_3_s_cold`: the cache emptied
+//!   before each run, as the first run of a process); one table entry through the fixed-size
+//!   exponential beside nalgebra's dynamic one (`discretisation_8x8`); the real-time engine's
+//!   prefill from a cold cache (`slave_prefill_tables_cold`).
 
 use nanotele_core::environment::{Environment, afm::AfmEnvironment};
 use nanotele_core::physics::slave::SlaveSide;

@@ -442,6 +442,7 @@ mod tests {
             let b = random::<6>(&mut rng, scale);
             assert!(same_bits(&exp(&b).unwrap(), &dynamic(&b).exp()), "6x6 {k}");
         }
+        eprintln!("nalgebra's fixed-size exponential differs on {static_differs} of 400");
         assert!(static_differs > 100, "{static_differs} of 400");
         assert_eq!(
             exp(&SMatrix::<f64, 8, 8>::zeros()),

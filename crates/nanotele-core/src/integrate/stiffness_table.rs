@@ -216,7 +216,7 @@ impl<const N: usize> StiffnessTable<N> {
             }
         };
         let k = |g: f64, spacing: f64, n: i64| (g / spacing).round().clamp(-(n as f64), n as f64);
-        if !(g_lo <= g_hi) {
+        if g_lo.is_nan() || g_hi.is_nan() || g_lo > g_hi {
             return 0;
         }
         let (k0, k1) = (
@@ -390,6 +390,11 @@ mod tests {
         let again = unique(0.0234568);
         assert_eq!(again.built(), 0, "a forgotten store is not found again");
         assert!(again.memory_bytes() >= again.slots() * 8);
+        eprintln!(
+            "slot {} bytes, entry {} bytes",
+            std::mem::size_of::<OnceLock<Box<Discretisation<4, 2>>>>(),
+            std::mem::size_of::<Discretisation<4, 2>>()
+        );
     }
 
     /// Prefill builds every entry of a range, then nothing more; lookups in the range build
