@@ -111,6 +111,21 @@ fn eval_with_gradient_2_inputs_baseline(bencher: Bencher, hidden: usize) {
     bencher.bench_local(|| m.eval_with_input_gradient_baseline(black_box(&[4.9e-9, 1.0e-9])));
 }
 
+/// The same by the AVX2 kernel over whole blocks of 8 neurons (before the 4-neuron registers),
+/// the baseline in the same run on CPUs with AVX2 and without AVX-512F.
+#[divan::bench(args = [1, 10, 20], sample_size = 1000)]
+fn eval_with_gradient_2_inputs_blocks_baseline(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval_with_input_gradient_blocks(black_box(&[4.9e-9, 1.0e-9])));
+}
+
+/// The same without the gradient.
+#[divan::bench(args = [1, 10, 20], sample_size = 1000)]
+fn eval_2_inputs_blocks_baseline(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    bencher.bench_local(|| m.eval_blocks(black_box(&[4.9e-9, 1.0e-9])));
+}
+
 /// Miller's alpha of the position-velocity network as the loop used it before issue 17:
 /// central differences over 10 um and 5 mm/s (four evaluations); the baseline of the next.
 #[divan::bench(args = [10, 20], sample_size = 1000)]

@@ -35,7 +35,7 @@
 use multiversion::multiversion;
 
 use super::layout::{LANES, Layout, pack};
-use super::{MAX_HIDDEN_NEURONS, MAX_INPUTS};
+use super::{InputGradient, MAX_HIDDEN_NEURONS, MAX_INPUTS};
 use crate::surrogate::norm::{MinMaxScaler, Normaliser};
 
 /// MATLAB's `tansig`, `2 / (1 + exp(-2 n)) - 1`, which is `tanh(n)`.
@@ -551,6 +551,7 @@ mod avx512 {
 // workspace's MSRV of 1.85 holds
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
+    use super::super::InputGradient;
     use super::super::batch::{GROUP, padded};
     use super::{LANES, Layout, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
     use std::arch::x86_64::*;
@@ -902,6 +903,121 @@ mod avx2 {
         }
     }
 
+    /// Whether [`value_small`] and [`gradient_small`] serve a network of `hidden` neurons in
+    /// one hidden layer and `n` inputs on this CPU: 1 to 16 neurons, 1 or 2 inputs, AVX2 and
+    /// not AVX-512F (which has its own kernel).
+    #[inline(always)]
+    pub(super) fn small_fits(hidden: usize, n: usize) -> bool {
+        (1..=16).contains(&hidden)
+            && (n == 1 || n == 2)
+            && std::is_x86_feature_detected!("avx2")
+            && !std::is_x86_feature_detected!("avx512f")
+    }
+
+    /// psi(x) by [`single_layer_small`]; only where [`small_fits`].
+    #[inline(always)]
+    pub(super) fn value_small(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> f64 {
+        assert!(small_fits(hidden, x.len()));
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 (`small_fits`, asserted above).
+        unsafe {
+            match (x.len(), hidden.div_ceil(4)) {
+                (1, 1) => value_small_avx2::<1, 1>(p, i, o, x),
+                (1, 2) => value_small_avx2::<1, 2>(p, i, o, x),
+                (1, 3) => value_small_avx2::<1, 3>(p, i, o, x),
+                (1, _) => value_small_avx2::<1, 4>(p, i, o, x),
+                (_, 1) => value_small_avx2::<2, 1>(p, i, o, x),
+                (_, 2) => value_small_avx2::<2, 2>(p, i, o, x),
+                (_, 3) => value_small_avx2::<2, 3>(p, i, o, x),
+                (_, _) => value_small_avx2::<2, 4>(p, i, o, x),
+            }
+        }
+    }
+
+    /// psi(x) and d psi / dx by [`single_layer_small`], the gradient written where it is
+    /// returned (no copy of it); only where [`small_fits`].
+    #[inline(always)]
+    pub(super) fn gradient_small(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        assert!(small_fits(hidden, x.len()));
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 (`small_fits`, asserted above).
+        unsafe {
+            match (x.len(), hidden.div_ceil(4)) {
+                (1, 1) => gradient_small_avx2::<1, 1>(p, i, o, x),
+                (1, 2) => gradient_small_avx2::<1, 2>(p, i, o, x),
+                (1, 3) => gradient_small_avx2::<1, 3>(p, i, o, x),
+                (1, _) => gradient_small_avx2::<1, 4>(p, i, o, x),
+                (_, 1) => gradient_small_avx2::<2, 1>(p, i, o, x),
+                (_, 2) => gradient_small_avx2::<2, 2>(p, i, o, x),
+                (_, 3) => gradient_small_avx2::<2, 3>(p, i, o, x),
+                (_, _) => gradient_small_avx2::<2, 4>(p, i, o, x),
+            }
+        }
+    }
+
+    /// [`single_layer_small`] without the gradient.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    unsafe fn value_small_avx2<const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> f64 {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { single_layer_small::<false, N, M>(packed, input_norm, output_norm, x).0 }
+    }
+
+    /// [`single_layer_small`] with the gradient, as [`super::InputGradient`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    unsafe fn gradient_small_avx2<const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        let (y, d) =
+            unsafe { single_layer_small::<true, N, M>(packed, input_norm, output_norm, x) };
+        // built in place (a zeroed array with the gradient copied in was stored twice and
+        // reloaded across the two stores, which the CPU cannot forward)
+        let values = std::array::from_fn(|i| if i < N { d[i] } else { 0.0 });
+        (y, InputGradient { len: N, values })
+    }
+
+    /// [`single_layer_avx2`] if the CPU has AVX2 and not AVX-512F, else None.
+    #[inline(always)]
+    pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        if std::is_x86_feature_detected!("avx2") && !std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            Some(unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) })
+        } else {
+            None
+        }
+    }
+
     /// [`super::single_layer`] with [`packed_pass`], operation for operation.
     ///
     /// # Safety
@@ -1002,6 +1118,137 @@ mod avx2 {
         }
         (b_out[0] + reduce(&store(acc)), grad)
     }
+
+    /// [`reduce`] of the 8 lanes of `v` in registers (no round trip through memory), every
+    /// addition with `reduce`'s operands in `reduce`'s order: `((s0 + s1) + (s2 + s3)) +
+    /// ((s4 + s5) + (s6 + s7))`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce_v(v: V) -> f64 {
+        let (lo, hi) = (v.0[0], v.0[1]);
+        // [s0, s4, s2, s6] + [s1, s5, s3, s7]
+        let p = _mm256_add_pd(_mm256_unpacklo_pd(lo, hi), _mm256_unpackhi_pd(lo, hi));
+        // [s0 + s1, s4 + s5] + [s2 + s3, s6 + s7]
+        let q = _mm_add_pd(_mm256_castpd256_pd128(p), _mm256_extractf128_pd::<1>(p));
+        _mm_cvtsd_f64(_mm_add_sd(q, _mm_unpackhi_pd(q, q)))
+    }
+
+    /// The partial sums of [`super::packed_pass`] from the contributions of `4 M` neurons
+    /// (register `r` holds neurons `4 r .. 4 r + 4`, lanes `4 (r % 2) ..` of block `r / 2`):
+    /// lane `k` is `((0 + c[k]) + c[8 + k]) + ...` in block order, as there; the lanes of the
+    /// registers not given (neurons past `4 M`, all padding) stay 0.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn fold<const M: usize>(c: W<M>) -> V {
+        let mut acc = [_mm256_setzero_pd(); 2];
+        for (r, &x) in c.0.iter().enumerate() {
+            acc[r % 2] = _mm256_add_pd(acc[r % 2], x);
+        }
+        W(acc)
+    }
+
+    /// [`single_layer_avx2`] for `N < MAX_INPUTS` inputs and at most `4 M` neurons (`M` from
+    /// 1 to 4, so one or two blocks): all neurons in `M` registers at once, one `tansig` over
+    /// them, the registers that hold padding neurons only (neurons `4 M` to the end of the
+    /// last block) left out, the sums reduced in registers.
+    ///
+    /// The same bits as [`single_layer_avx2`]: a padding neuron (all its weights +0) adds
+    /// exactly +0 to its partial sums (its pre-activation is `+0 + (+0) u_i = +0` for finite
+    /// `u_i`, `tansig(+0) = +0`, `+0 * +0 = +0`), and a partial sum, which starts at +0, is
+    /// never -0 after its first addition, so `s + (+0) = s` (NaN included): leaving the
+    /// padding registers out changes no bit. Inputs that normalise to a non-finite value (where
+    /// `+0 * u_i` is NaN) take [`packed_pass`] over every lane, as before.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn single_layer_small<const GRAD: bool, const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // as [`super::scaled`], with `u` kept in registers (the pass over every lane, which
+        // takes it by reference, is out of line)
+        let columns = &input_norm.columns()[..N];
+        let x = &x[..N];
+        let mut u = [0.0; N];
+        for ((ui, &xi), c) in u.iter_mut().zip(x).zip(columns) {
+            *ui = c.forward(xi);
+        }
+        if !u.iter().all(|v| v.is_finite()) {
+            // SAFETY: the CPU has AVX2 (this function has the feature).
+            return unsafe { not_finite::<GRAD, N>(packed, input_norm, output_norm, x) };
+        }
+        let (y, g) = pass_small::<GRAD, N, M>(packed, &u);
+        let mut grad = [0.0; N];
+        if GRAD {
+            let out_slope = output_norm.inverse_slope();
+            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(columns) {
+                *gp = gn * (out_slope * c.forward_slope());
+            }
+        }
+        (output_norm.inverse(y), grad)
+    }
+
+    /// [`single_layer_small`] where an input normalises to a non-finite value: the pass over
+    /// every lane ([`single_layer_avx2`]).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cold]
+    #[inline(never)]
+    #[target_feature(enable = "avx2")]
+    unsafe fn not_finite<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) }
+    }
+
+    /// [`packed_pass`] over `M` registers of neurons ([`single_layer_small`]).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn pass_small<const GRAD: bool, const N: usize, const M: usize>(
+        packed: &[f64],
+        u: &[f64; N],
+    ) -> (f64, [f64; N]) {
+        const { assert!(M >= 1 && M <= 4) };
+        // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
+        assert!(N < MAX_INPUTS, "fewer than MAX_INPUTS inputs");
+        let stride = (N + 2) * LANES;
+        assert_eq!(packed.len(), M.div_ceil(2) * stride + 1, "packed layout");
+        // row `row` (input i, then the bias, then the output weight) of register `r`
+        let reg = |row: usize| -> W<M> {
+            W(std::array::from_fn(|r| {
+                let s: &[f64; 4] = packed[(r / 2) * stride + row * LANES + (r % 2) * 4..][..4]
+                    .try_into()
+                    .expect("4 lanes");
+                // SAFETY: `s` holds 4 f64 (an unaligned load reads exactly those 32 bytes).
+                unsafe { _mm256_loadu_pd(s.as_ptr()) }
+            }))
+        };
+        let mut z = reg(N);
+        for (i, &ui) in u.iter().enumerate() {
+            z = add(z, mul(reg(i), splat(ui)));
+        }
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        let a = unsafe { tansig(z) };
+        let w_out = reg(N + 1);
+        let y = packed[packed.len() - 1] + reduce_v(fold(mul(w_out, a)));
+        let mut grad = [0.0; N];
+        if GRAD {
+            let d = mul(w_out, sub(splat(1.0), mul(a, a)));
+            for (i, g) in grad.iter_mut().enumerate() {
+                *g = reduce_v(fold(mul(reg(i), d)));
+            }
+        }
+        (y, grad)
+    }
 }
 
 /// Without AVX2 intrinsics (another CPU architecture, or Rust before 1.87): never.
@@ -1028,6 +1275,41 @@ mod avx2 {
         _x: &[f64],
     ) -> Option<(f64, [f64; N])> {
         None
+    }
+
+    #[inline(always)]
+    pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
+        _packed: &[f64],
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        None
+    }
+
+    #[inline(always)]
+    pub(super) fn small_fits(_hidden: usize, _n: usize) -> bool {
+        false
+    }
+
+    pub(super) fn value_small(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> f64 {
+        unreachable!("small_fits is false without AVX2")
+    }
+
+    pub(super) fn gradient_small(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> (f64, super::InputGradient) {
+        unreachable!("small_fits is false without AVX2")
     }
 }
 
@@ -1144,32 +1426,108 @@ fn single_layer_simd<const GRAD: bool, const N: usize>(
         .or_else(|| avx2::single_layer::<GRAD, N>(packed, input_norm, output_norm, x))
 }
 
-/// psi(x) of a single-hidden-layer network without the gradient: [`single_layer_simd`], else
-/// [`single_layer_portable_value`] (same bits everywhere).
+/// The AVX2 kernel over whole blocks of 8 neurons ([`avx2::single_layer_avx2`], the kernel
+/// before [`avx2::single_layer_small`]) if the CPU has AVX2 and not AVX-512F, else
+/// [`single_layer_simd`]; the same bits. For the benchmarks' same-run baseline.
 #[inline]
-pub(super) fn single_layer_value<const N: usize>(
+pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
     packed: &[f64],
     input_norm: &Normaliser,
     output_norm: &MinMaxScaler,
     x: &[f64],
+) -> (f64, [f64; N]) {
+    if let Some(r) = avx2::single_layer_blocks::<GRAD, N>(packed, input_norm, output_norm, x) {
+        return r;
+    }
+    single_layer_simd::<GRAD, N>(packed, input_norm, output_norm, x).unwrap_or_else(|| {
+        if GRAD {
+            single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x)
+        } else {
+            (
+                single_layer_portable_value::<N>(packed, input_norm, output_norm, x),
+                [0.0; N],
+            )
+        }
+    })
+}
+
+/// psi(x) of a single-hidden-layer network of `hidden` neurons without the gradient:
+/// [`avx2::value_small`] where it fits, else [`single_layer_simd`], else
+/// [`single_layer_portable_value`] (same bits everywhere).
+#[inline]
+pub(super) fn single_layer_value<const N: usize>(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
 ) -> f64 {
+    if avx2::small_fits(hidden, x.len()) {
+        return avx2::value_small(packed, hidden, input_norm, output_norm, x);
+    }
     match single_layer_simd::<false, N>(packed, input_norm, output_norm, x) {
         Some(r) => r.0,
         None => single_layer_portable_value::<N>(packed, input_norm, output_norm, x),
     }
 }
 
-/// psi(x) and d psi / dx of a single-hidden-layer network: [`single_layer_simd`], else
+/// psi(x) and d psi / dx of a single-hidden-layer network of `hidden` neurons:
+/// [`avx2::gradient_small`] where it fits, else [`single_layer_simd`], else
 /// [`single_layer_portable_gradient`] (same bits everywhere).
 #[inline]
 pub(super) fn single_layer_gradient<const N: usize>(
     packed: &[f64],
+    hidden: usize,
     input_norm: &Normaliser,
     output_norm: &MinMaxScaler,
     x: &[f64],
 ) -> (f64, [f64; N]) {
+    if N < MAX_INPUTS && avx2::small_fits(hidden, x.len()) {
+        let (y, g) = avx2::gradient_small(packed, hidden, input_norm, output_norm, x);
+        let mut d = [0.0; N];
+        d.copy_from_slice(&g[..N]);
+        return (y, d);
+    }
     single_layer_simd::<true, N>(packed, input_norm, output_norm, x)
         .unwrap_or_else(|| single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x))
+}
+
+/// [`single_layer_gradient`] as [`InputGradient`] for 1 to [`MAX_INPUTS`] inputs:
+/// [`avx2::gradient_small`] (which writes the gradient where it is returned) where it fits.
+#[inline(always)]
+pub(super) fn single_layer_input_gradient(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, InputGradient) {
+    if avx2::small_fits(hidden, x.len()) {
+        return avx2::gradient_small(packed, hidden, input_norm, output_norm, x);
+    }
+    let (p, i, o) = (packed, input_norm, output_norm);
+    let mut g = InputGradient {
+        len: x.len(),
+        values: [0.0; MAX_INPUTS],
+    };
+    let y = match x.len() {
+        1 => {
+            let (y, d) = single_layer_gradient::<1>(p, hidden, i, o, x);
+            g.values[..1].copy_from_slice(&d);
+            y
+        }
+        2 => {
+            let (y, d) = single_layer_gradient::<2>(p, hidden, i, o, x);
+            g.values[..2].copy_from_slice(&d);
+            y
+        }
+        _ => {
+            let (y, d) = single_layer_gradient::<MAX_INPUTS>(p, hidden, i, o, x);
+            g.values = d;
+            y
+        }
+    };
+    (y, g)
 }
 
 /// [`single_layer`] without the gradient, built for AVX-512F or AVX2 when the CPU has it: the
@@ -1290,8 +1648,8 @@ mod tests {
             let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
             for _ in 0..200 {
                 let x: Vec<f64> = (0..n).map(|_| rng.random_range(-1e-7..1e-7)).collect();
-                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
-                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, h, &input_norm, &output_norm, &x);
                 let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
                 assert_eq!(value.to_bits(), py.to_bits(), "{n} inputs, {h} neurons");
                 assert_eq!(y.to_bits(), py.to_bits(), "{n} inputs, {h} neurons");
@@ -1420,8 +1778,8 @@ mod tests {
                     avx2::single_layer_avx2::<false, N>(&packed, &input_norm, &output_norm, &x)
                 };
                 let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
-                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
-                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, h, &input_norm, &output_norm, &x);
                 assert!(py.is_finite(), "{n} inputs, {h} neurons");
                 for v in [ay, av, value, y] {
                     assert_eq!(v.to_bits(), py.to_bits(), "{n} inputs, {h} neurons, {x:?}");
@@ -1438,6 +1796,102 @@ mod tests {
             check::<2>(&mut rng, 2, h);
             check::<MAX_INPUTS>(&mut rng, 5, h);
         }
+    }
+
+    /// The AVX2 kernel over 4-neuron registers (`avx2::single_layer_small`, called directly
+    /// for every register count it is built for, and through the dispatch) gives the portable
+    /// pass's bits (NaN for NaN): 1 and 2 inputs, 1 to 16 neurons (10 among them),
+    /// inputs inside and far outside the normalised range, and inputs whose normalised value
+    /// is not finite (infinities, NaN, 1e308 past the range), where the padding neurons are NaN
+    /// and the kernel must take the pass over every lane. Parameters include exact zeros, so
+    /// that real neurons look like padding ones.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_small_equals_portable_bitwise() {
+        use rand::{Rng, SeedableRng};
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        // NaN for NaN: Rust leaves the sign and payload of a NaN result unspecified (LLVM
+        // may commute an addition's operands), so the portable build promises no NaN bits
+        fn same(a: f64, b: f64) -> bool {
+            a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+        }
+        fn check<const N: usize, const M: usize>(rng: &mut rand_chacha::ChaCha8Rng, h: usize) {
+            let layout = Layout::new(N, &[h]).expect("valid");
+            let params: Vec<f64> = (0..layout.n_params())
+                .map(|k| {
+                    if k % 7 == 3 {
+                        0.0
+                    } else {
+                        rng.random_range(-3.0..3.0)
+                    }
+                })
+                .collect();
+            let packed = pack(&layout, &params);
+            let input_norm = Normaliser::new(vec![
+                MinMaxScaler::from_range(-2e-9, 8e-9)
+                    .expect("valid");
+                N
+            ]);
+            let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
+            let special = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NAN,
+                1e308,
+                -1e308,
+                3e-9,
+            ];
+            let mut checked = 0;
+            for t in 0..240 {
+                let x: Vec<f64> = (0..N)
+                    .map(|_| match t % 3 {
+                        0 => rng.random_range(-2e-9..8e-9),
+                        1 => rng.random_range(-1e-7..1e-7),
+                        _ => special[rng.random_range(0..special.len())],
+                    })
+                    .collect();
+                // SAFETY: the CPU has AVX2 (checked by the caller).
+                let (sy, sg) = unsafe {
+                    avx2::single_layer_small::<true, N, M>(&packed, &input_norm, &output_norm, &x)
+                };
+                // SAFETY: as above.
+                let (sv, _) = unsafe {
+                    avx2::single_layer_small::<false, N, M>(&packed, &input_norm, &output_norm, &x)
+                };
+                let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
+                let (dy, dg) =
+                    single_layer_input_gradient(&packed, h, &input_norm, &output_norm, &x);
+                let dv = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                for v in [sy, sv, dy, dv] {
+                    assert!(
+                        same(v, py),
+                        "{N} inputs, {h} neurons, {x:?}: {v:e} vs {py:e}"
+                    );
+                }
+                assert_eq!(dg.len(), N);
+                for i in 0..N {
+                    assert!(same(sg[i], pg[i]), "{N} inputs, {h} neurons, {x:?}");
+                    assert!(same(dg[i], pg[i]), "{N} inputs, {h} neurons, {x:?}");
+                }
+                checked += usize::from(py.is_finite());
+            }
+            assert!(checked >= 160, "{checked} finite results");
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1404);
+        for h in 1..=16_usize {
+            match h.div_ceil(4) {
+                1 => (check::<1, 1>(&mut rng, h), check::<2, 1>(&mut rng, h)),
+                2 => (check::<1, 2>(&mut rng, h), check::<2, 2>(&mut rng, h)),
+                3 => (check::<1, 3>(&mut rng, h), check::<2, 3>(&mut rng, h)),
+                _ => (check::<1, 4>(&mut rng, h), check::<2, 4>(&mut rng, h)),
+            };
+        }
+        assert!(avx2::small_fits(10, 2) != std::is_x86_feature_detected!("avx512f"));
+        assert!(!avx2::small_fits(10, 3) && !avx2::small_fits(0, 2));
     }
 
     #[test]

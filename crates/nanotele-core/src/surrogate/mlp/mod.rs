@@ -50,7 +50,7 @@ pub use kernels::tansig;
 pub(crate) use kernels::{Workspace, batch};
 pub use layout::Layout;
 
-use kernels::{backward, forward, single_layer_gradient, single_layer_value};
+use kernels::{backward, forward, single_layer_value};
 use layout::pack;
 
 /// Largest number of network inputs supported (the paper uses 1 or 2).
@@ -375,30 +375,27 @@ impl Mlp {
     pub fn eval_with_input_gradient(&self, x: &[f64]) -> (f64, InputGradient) {
         let n = self.layout.n_inputs;
         assert_eq!(x.len(), n, "number of network inputs");
+        if self.layout.hidden.len() == 1 {
+            return kernels::single_layer_input_gradient(
+                &self.packed,
+                self.layout.hidden[0],
+                &self.input_norm,
+                &self.output_norm,
+                x,
+            );
+        }
+        self.general_input_gradient(x)
+    }
+
+    /// [`Mlp::eval_with_input_gradient`] for more than one hidden layer (out of line, so that
+    /// its stack workspace is not in the single-layer path's frame).
+    #[inline(never)]
+    fn general_input_gradient(&self, x: &[f64]) -> (f64, InputGradient) {
+        let n = self.layout.n_inputs;
         let mut g = InputGradient {
             len: n,
             values: [0.0; MAX_INPUTS],
         };
-        if self.layout.hidden.len() == 1 {
-            let y = match n {
-                1 => {
-                    let (y, d) = self.single_layer_gradient::<1>(x);
-                    g.values[..1].copy_from_slice(&d);
-                    y
-                }
-                2 => {
-                    let (y, d) = self.single_layer_gradient::<2>(x);
-                    g.values[..2].copy_from_slice(&d);
-                    y
-                }
-                _ => {
-                    let (y, d) = self.single_layer_gradient::<MAX_INPUTS>(x);
-                    g.values = d;
-                    y
-                }
-            };
-            return (y, g);
-        }
         let u = self.normalise_input(x);
         let u = &u[..n];
         let mut ws = Workspace::new();
@@ -443,6 +440,45 @@ impl Mlp {
         }
     }
 
+    /// [`Mlp::eval_with_input_gradient`] by the AVX2 kernel over whole blocks of 8 neurons
+    /// (the kernel before the one over 4-neuron registers) on CPUs with AVX2 and without
+    /// AVX-512F, for a single hidden layer and 1 or 2 inputs, else the same as it; the same
+    /// bits. For the benchmarks' same-run baseline, not for use.
+    #[doc(hidden)]
+    pub fn eval_with_input_gradient_blocks(&self, x: &[f64]) -> (f64, InputGradient) {
+        let (p, i, o) = (&self.packed, &self.input_norm, &self.output_norm);
+        let mut g = InputGradient {
+            len: x.len(),
+            values: [0.0; MAX_INPUTS],
+        };
+        match (self.layout.hidden.len(), self.layout.n_inputs, x.len()) {
+            (1, 1, 1) => {
+                let (y, d) = kernels::single_layer_blocks::<true, 1>(p, i, o, x);
+                g.values[..1].copy_from_slice(&d);
+                (y, g)
+            }
+            (1, 2, 2) => {
+                let (y, d) = kernels::single_layer_blocks::<true, 2>(p, i, o, x);
+                g.values[..2].copy_from_slice(&d);
+                (y, g)
+            }
+            _ => self.eval_with_input_gradient(x),
+        }
+    }
+
+    /// [`Mlp::eval`] by the AVX2 kernel over whole blocks of 8 neurons, as
+    /// [`Mlp::eval_with_input_gradient_blocks`]; the same bits. For the benchmarks' same-run
+    /// baseline, not for use.
+    #[doc(hidden)]
+    pub fn eval_blocks(&self, x: &[f64]) -> f64 {
+        let (p, i, o) = (&self.packed, &self.input_norm, &self.output_norm);
+        match (self.layout.hidden.len(), self.layout.n_inputs, x.len()) {
+            (1, 1, 1) => kernels::single_layer_blocks::<false, 1>(p, i, o, x).0,
+            (1, 2, 2) => kernels::single_layer_blocks::<false, 2>(p, i, o, x).0,
+            _ => self.eval(x),
+        }
+    }
+
     /// [`Mlp::eval`] by the kernel before issue 14 (auto-vectorised, AVX-512F or AVX2 at most)
     /// for a single hidden layer and 1 or 2 inputs, else the same as it; the same bits. For the
     /// benchmarks' same-run baseline, not for use.
@@ -459,13 +495,13 @@ impl Mlp {
     /// [`kernels::single_layer_value`] on this network (one hidden layer, `N` inputs).
     #[inline(always)]
     fn single_layer_value<const N: usize>(&self, x: &[f64]) -> f64 {
-        single_layer_value::<N>(&self.packed, &self.input_norm, &self.output_norm, x)
-    }
-
-    /// [`kernels::single_layer_gradient`] on this network (one hidden layer, `N` inputs).
-    #[inline(always)]
-    fn single_layer_gradient<const N: usize>(&self, x: &[f64]) -> (f64, [f64; N]) {
-        single_layer_gradient::<N>(&self.packed, &self.input_norm, &self.output_norm, x)
+        single_layer_value::<N>(
+            &self.packed,
+            self.layout.hidden[0],
+            &self.input_norm,
+            &self.output_norm,
+            x,
+        )
     }
 
     /// Network output in normalised units for a normalised input, by the general (any depth)
