@@ -904,65 +904,87 @@ mod avx2 {
     }
 
     /// Whether [`value_small`] and [`gradient_small`] serve a network of `hidden` neurons in
-    /// one hidden layer and `n` inputs on this CPU: 1 to 16 neurons, 1 or 2 inputs, AVX2 and
+    /// one hidden layer and `n` inputs on this CPU: 1 to 32 neurons, 1 or 2 inputs, AVX2 and
     /// not AVX-512F (which has its own kernel).
     #[inline(always)]
     pub(super) fn small_fits(hidden: usize, n: usize) -> bool {
-        (1..=16).contains(&hidden)
+        (1..=32).contains(&hidden)
             && (n == 1 || n == 2)
             && std::is_x86_feature_detected!("avx2")
             && !std::is_x86_feature_detected!("avx512f")
     }
 
-    /// psi(x) by [`single_layer_small`]; only where [`small_fits`].
+    /// psi(x) by [`single_layer_small`].
+    ///
+    /// # Safety
+    /// Only where [`small_fits`] (which checks the CPU's features) holds.
     #[inline(always)]
-    pub(super) fn value_small(
+    pub(super) unsafe fn value_small(
         packed: &[f64],
         hidden: usize,
         input_norm: &Normaliser,
         output_norm: &MinMaxScaler,
         x: &[f64],
     ) -> f64 {
-        assert!(small_fits(hidden, x.len()));
+        debug_assert!(small_fits(hidden, x.len()));
         let (p, i, o) = (packed, input_norm, output_norm);
-        // SAFETY: the CPU has AVX2 (`small_fits`, asserted above).
+        // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
         unsafe {
             match (x.len(), hidden.div_ceil(4)) {
                 (1, 1) => value_small_avx2::<1, 1>(p, i, o, x),
                 (1, 2) => value_small_avx2::<1, 2>(p, i, o, x),
                 (1, 3) => value_small_avx2::<1, 3>(p, i, o, x),
-                (1, _) => value_small_avx2::<1, 4>(p, i, o, x),
+                (1, 4) => value_small_avx2::<1, 4>(p, i, o, x),
+                (1, 5) => value_small_avx2::<1, 5>(p, i, o, x),
+                (1, 6) => value_small_avx2::<1, 6>(p, i, o, x),
+                (1, 7) => value_small_avx2::<1, 7>(p, i, o, x),
+                (1, _) => value_small_avx2::<1, 8>(p, i, o, x),
                 (_, 1) => value_small_avx2::<2, 1>(p, i, o, x),
                 (_, 2) => value_small_avx2::<2, 2>(p, i, o, x),
                 (_, 3) => value_small_avx2::<2, 3>(p, i, o, x),
-                (_, _) => value_small_avx2::<2, 4>(p, i, o, x),
+                (_, 4) => value_small_avx2::<2, 4>(p, i, o, x),
+                (_, 5) => value_small_avx2::<2, 5>(p, i, o, x),
+                (_, 6) => value_small_avx2::<2, 6>(p, i, o, x),
+                (_, 7) => value_small_avx2::<2, 7>(p, i, o, x),
+                (_, _) => value_small_avx2::<2, 8>(p, i, o, x),
             }
         }
     }
 
     /// psi(x) and d psi / dx by [`single_layer_small`], the gradient written where it is
-    /// returned (no copy of it); only where [`small_fits`].
+    /// returned (no copy of it).
+    ///
+    /// # Safety
+    /// Only where [`small_fits`] (which checks the CPU's features) holds.
     #[inline(always)]
-    pub(super) fn gradient_small(
+    pub(super) unsafe fn gradient_small(
         packed: &[f64],
         hidden: usize,
         input_norm: &Normaliser,
         output_norm: &MinMaxScaler,
         x: &[f64],
     ) -> (f64, InputGradient) {
-        assert!(small_fits(hidden, x.len()));
+        debug_assert!(small_fits(hidden, x.len()));
         let (p, i, o) = (packed, input_norm, output_norm);
-        // SAFETY: the CPU has AVX2 (`small_fits`, asserted above).
+        // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
         unsafe {
             match (x.len(), hidden.div_ceil(4)) {
                 (1, 1) => gradient_small_avx2::<1, 1>(p, i, o, x),
                 (1, 2) => gradient_small_avx2::<1, 2>(p, i, o, x),
                 (1, 3) => gradient_small_avx2::<1, 3>(p, i, o, x),
-                (1, _) => gradient_small_avx2::<1, 4>(p, i, o, x),
+                (1, 4) => gradient_small_avx2::<1, 4>(p, i, o, x),
+                (1, 5) => gradient_small_avx2::<1, 5>(p, i, o, x),
+                (1, 6) => gradient_small_avx2::<1, 6>(p, i, o, x),
+                (1, 7) => gradient_small_avx2::<1, 7>(p, i, o, x),
+                (1, _) => gradient_small_avx2::<1, 8>(p, i, o, x),
                 (_, 1) => gradient_small_avx2::<2, 1>(p, i, o, x),
                 (_, 2) => gradient_small_avx2::<2, 2>(p, i, o, x),
                 (_, 3) => gradient_small_avx2::<2, 3>(p, i, o, x),
-                (_, _) => gradient_small_avx2::<2, 4>(p, i, o, x),
+                (_, 4) => gradient_small_avx2::<2, 4>(p, i, o, x),
+                (_, 5) => gradient_small_avx2::<2, 5>(p, i, o, x),
+                (_, 6) => gradient_small_avx2::<2, 6>(p, i, o, x),
+                (_, 7) => gradient_small_avx2::<2, 7>(p, i, o, x),
+                (_, _) => gradient_small_avx2::<2, 8>(p, i, o, x),
             }
         }
     }
@@ -1148,7 +1170,7 @@ mod avx2 {
     }
 
     /// [`single_layer_avx2`] for `N < MAX_INPUTS` inputs and at most `4 M` neurons (`M` from
-    /// 1 to 4, so one or two blocks): all neurons in `M` registers at once, one `tansig` over
+    /// 1 to 8, so one to four blocks): all neurons in `M` registers at once, one `tansig` over
     /// them, the registers that hold padding neurons only (neurons `4 M` to the end of the
     /// last block) left out, the sums reduced in registers.
     ///
@@ -1217,7 +1239,7 @@ mod avx2 {
         packed: &[f64],
         u: &[f64; N],
     ) -> (f64, [f64; N]) {
-        const { assert!(M >= 1 && M <= 4) };
+        const { assert!(M >= 1 && M <= 8) };
         // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
         assert!(N < MAX_INPUTS, "fewer than MAX_INPUTS inputs");
         let stride = (N + 2) * LANES;
@@ -1292,7 +1314,7 @@ mod avx2 {
         false
     }
 
-    pub(super) fn value_small(
+    pub(super) unsafe fn value_small(
         _packed: &[f64],
         _hidden: usize,
         _input_norm: &Normaliser,
@@ -1302,7 +1324,7 @@ mod avx2 {
         unreachable!("small_fits is false without AVX2")
     }
 
-    pub(super) fn gradient_small(
+    pub(super) unsafe fn gradient_small(
         _packed: &[f64],
         _hidden: usize,
         _input_norm: &Normaliser,
@@ -1463,7 +1485,8 @@ pub(super) fn single_layer_value<const N: usize>(
     x: &[f64],
 ) -> f64 {
     if avx2::small_fits(hidden, x.len()) {
-        return avx2::value_small(packed, hidden, input_norm, output_norm, x);
+        // SAFETY: `small_fits` holds (checked on the line above).
+        return unsafe { avx2::value_small(packed, hidden, input_norm, output_norm, x) };
     }
     match single_layer_simd::<false, N>(packed, input_norm, output_norm, x) {
         Some(r) => r.0,
@@ -1483,7 +1506,8 @@ pub(super) fn single_layer_gradient<const N: usize>(
     x: &[f64],
 ) -> (f64, [f64; N]) {
     if N < MAX_INPUTS && avx2::small_fits(hidden, x.len()) {
-        let (y, g) = avx2::gradient_small(packed, hidden, input_norm, output_norm, x);
+        // SAFETY: `small_fits` holds (checked on the line above).
+        let (y, g) = unsafe { avx2::gradient_small(packed, hidden, input_norm, output_norm, x) };
         let mut d = [0.0; N];
         d.copy_from_slice(&g[..N]);
         return (y, d);
@@ -1503,7 +1527,8 @@ pub(super) fn single_layer_input_gradient(
     x: &[f64],
 ) -> (f64, InputGradient) {
     if avx2::small_fits(hidden, x.len()) {
-        return avx2::gradient_small(packed, hidden, input_norm, output_norm, x);
+        // SAFETY: `small_fits` holds (checked on the line above).
+        return unsafe { avx2::gradient_small(packed, hidden, input_norm, output_norm, x) };
     }
     let (p, i, o) = (packed, input_norm, output_norm);
     let mut g = InputGradient {
@@ -1800,7 +1825,7 @@ mod tests {
 
     /// The AVX2 kernel over 4-neuron registers (`avx2::single_layer_small`, called directly
     /// for every register count it is built for, and through the dispatch) gives the portable
-    /// pass's bits (NaN for NaN): 1 and 2 inputs, 1 to 16 neurons (10 among them),
+    /// pass's bits (NaN for NaN): 1 and 2 inputs, 1 to 32 neurons (10 and 20 among them),
     /// inputs inside and far outside the normalised range, and inputs whose normalised value
     /// is not finite (infinities, NaN, 1e308 past the range), where the padding neurons are NaN
     /// and the kernel must take the pass over every lane. Parameters include exact zeros, so
@@ -1882,16 +1907,20 @@ mod tests {
             assert!(checked >= 160, "{checked} finite results");
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1404);
-        for h in 1..=16_usize {
+        for h in 1..=32_usize {
             match h.div_ceil(4) {
                 1 => (check::<1, 1>(&mut rng, h), check::<2, 1>(&mut rng, h)),
                 2 => (check::<1, 2>(&mut rng, h), check::<2, 2>(&mut rng, h)),
                 3 => (check::<1, 3>(&mut rng, h), check::<2, 3>(&mut rng, h)),
-                _ => (check::<1, 4>(&mut rng, h), check::<2, 4>(&mut rng, h)),
+                4 => (check::<1, 4>(&mut rng, h), check::<2, 4>(&mut rng, h)),
+                5 => (check::<1, 5>(&mut rng, h), check::<2, 5>(&mut rng, h)),
+                6 => (check::<1, 6>(&mut rng, h), check::<2, 6>(&mut rng, h)),
+                7 => (check::<1, 7>(&mut rng, h), check::<2, 7>(&mut rng, h)),
+                _ => (check::<1, 8>(&mut rng, h), check::<2, 8>(&mut rng, h)),
             };
         }
         assert!(avx2::small_fits(10, 2) != std::is_x86_feature_detected!("avx512f"));
-        assert!(!avx2::small_fits(10, 3) && !avx2::small_fits(0, 2));
+        assert!(!avx2::small_fits(10, 3) && !avx2::small_fits(0, 2) && !avx2::small_fits(33, 2));
     }
 
     #[test]
