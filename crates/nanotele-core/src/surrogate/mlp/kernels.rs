@@ -695,8 +695,18 @@ mod avx2 {
             // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
             // (the factor -2 is exact on either side), so the same bits, one multiplication less
             // in the dependency chain
-            let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
-            let k = sub(s, splat(MAGIC));
+            let t = mul(a, splat(-2.0 * std::f64::consts::LOG2_E));
+            let s = add(t, splat(MAGIC));
+            // `k = s - MAGIC` is `t` rounded to the nearest integer, ties to even (|t| < 58, so
+            // adding 1.5 * 2^52 rounds at the units and the subtraction is exact): the rounding
+            // instruction gives the same k in one step instead of two (s is still needed for
+            // 2^k, off the chain). One exception, harmless: t = -0 (a = +0) gives k = -0 for
+            // +0, so r = +0 for -0, and r only enters p through `1 + r` and products added to
+            // non-zero constants: the same p, the same bits (test
+            // `avx2_tansig_equals_portable_bitwise`, which has +-0 and subnormals).
+            let k = map(t, |x| {
+                _mm256_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x)
+            });
             let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
             let r2 = mul(r, r);
             let r4 = mul(r2, r2);
@@ -1203,7 +1213,17 @@ mod avx2 {
             // SAFETY: the CPU has AVX2 (this function has the feature).
             return unsafe { not_finite::<GRAD, N>(packed, input_norm, output_norm, x) };
         }
-        let (y, g) = pass_small::<GRAD, N, M>(packed, &u);
+        // the normalisation again, on x broadcast to every lane (the same operations, so the
+        // same u in every lane): the broadcast is then a load, not a step after the scalar
+        // normalisation
+        let ub: [__m256d; N] = std::array::from_fn(|i| {
+            let c = &columns[i];
+            _mm256_mul_pd(
+                _mm256_sub_pd(_mm256_set1_pd(x[i]), _mm256_set1_pd(c.centre())),
+                _mm256_set1_pd(c.forward_slope()),
+            )
+        });
+        let (y, g) = pass_small::<GRAD, N, M>(packed, &ub);
         let mut grad = [0.0; N];
         if GRAD {
             let out_slope = output_norm.inverse_slope();
@@ -1237,7 +1257,7 @@ mod avx2 {
     #[inline]
     fn pass_small<const GRAD: bool, const N: usize, const M: usize>(
         packed: &[f64],
-        u: &[f64; N],
+        u: &[__m256d; N],
     ) -> (f64, [f64; N]) {
         const { assert!(M >= 1 && M <= 8) };
         // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
@@ -1256,7 +1276,7 @@ mod avx2 {
         };
         let mut z = reg(N);
         for (i, &ui) in u.iter().enumerate() {
-            z = add(z, mul(reg(i), splat(ui)));
+            z = add(z, mul(reg(i), W([ui; M])));
         }
         // SAFETY: the CPU has AVX2 (this function has the feature).
         let a = unsafe { tansig(z) };
