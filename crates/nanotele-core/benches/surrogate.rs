@@ -126,6 +126,17 @@ fn eval_2_inputs_blocks_baseline(bencher: Bencher, hidden: usize) {
     bencher.bench_local(|| m.eval_blocks(black_box(&[4.9e-9, 1.0e-9])));
 }
 
+/// PROTOTYPE, not the default: the same with a rational minimax `tanh` (max abs error 6.7e-16,
+/// other bits), on CPUs with AVX2 and FMA; what a cheaper `tanh` would give.
+#[divan::bench(args = [1, 10, 20], sample_size = 1000)]
+fn eval_with_gradient_2_inputs_rational_tanh(bencher: Bencher, hidden: usize) {
+    let m = net(2, hidden);
+    if !m.has_rational_tanh_prototype() {
+        return;
+    }
+    bencher.bench_local(|| m.eval_with_input_gradient_rational_tanh(black_box(&[4.9e-9, 1.0e-9])));
+}
+
 /// Miller's alpha of the position-velocity network as the loop used it before issue 17:
 /// central differences over 10 um and 5 mm/s (four evaluations); the baseline of the next.
 #[divan::bench(args = [10, 20], sample_size = 1000)]

@@ -1201,37 +1201,55 @@ mod avx2 {
         output_norm: &MinMaxScaler,
         x: &[f64],
     ) -> (f64, [f64; N]) {
-        // as [`super::scaled`], with `u` kept in registers (the pass over every lane, which
-        // takes it by reference, is out of line)
-        let columns = &input_norm.columns()[..N];
-        let x = &x[..N];
-        let mut u = [0.0; N];
-        for ((ui, &xi), c) in u.iter_mut().zip(x).zip(columns) {
-            *ui = c.forward(xi);
-        }
-        if !u.iter().all(|v| v.is_finite()) {
-            // SAFETY: the CPU has AVX2 (this function has the feature).
-            return unsafe { not_finite::<GRAD, N>(packed, input_norm, output_norm, x) };
-        }
-        // the normalisation again, on x broadcast to every lane (the same operations, so the
-        // same u in every lane): the broadcast is then a load, not a step after the scalar
-        // normalisation
-        let ub: [__m256d; N] = std::array::from_fn(|i| {
-            let c = &columns[i];
-            _mm256_mul_pd(
-                _mm256_sub_pd(_mm256_set1_pd(x[i]), _mm256_set1_pd(c.centre())),
-                _mm256_set1_pd(c.forward_slope()),
-            )
-        });
-        let (y, g) = pass_small::<GRAD, N, M>(packed, &ub);
-        let mut grad = [0.0; N];
-        if GRAD {
-            let out_slope = output_norm.inverse_slope();
-            for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(columns) {
-                *gp = gn * (out_slope * c.forward_slope());
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { small_body::<GRAD, N, M, false>(packed, input_norm, output_norm, x) }
+    }
+
+    /// [`single_layer_small`]'s body, with `tansig` or (`RATIONAL`, the prototype) with
+    /// [`tanh_rational`]; always inlined, so compiled with its caller's features.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, and FMA if `RATIONAL`.
+    #[inline(always)]
+    unsafe fn small_body<const GRAD: bool, const N: usize, const M: usize, const RATIONAL: bool>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2, and FMA if RATIONAL (the contract of this function).
+        unsafe {
+            // as [`super::scaled`], with `u` kept in registers (the pass over every lane, which
+            // takes it by reference, is out of line)
+            let columns = &input_norm.columns()[..N];
+            let x = &x[..N];
+            let mut u = [0.0; N];
+            for ((ui, &xi), c) in u.iter_mut().zip(x).zip(columns) {
+                *ui = c.forward(xi);
             }
+            if !u.iter().all(|v| v.is_finite()) {
+                return not_finite::<GRAD, N>(packed, input_norm, output_norm, x);
+            }
+            // the normalisation again, on x broadcast to every lane (the same operations, so the
+            // same u in every lane): the broadcast is then a load, not a step after the scalar
+            // normalisation
+            let mut ub = [_mm256_setzero_pd(); N];
+            for ((b, &xi), c) in ub.iter_mut().zip(x).zip(columns) {
+                *b = _mm256_mul_pd(
+                    _mm256_sub_pd(_mm256_set1_pd(xi), _mm256_set1_pd(c.centre())),
+                    _mm256_set1_pd(c.forward_slope()),
+                );
+            }
+            let (y, g) = pass_small::<GRAD, N, M, RATIONAL>(packed, &ub);
+            let mut grad = [0.0; N];
+            if GRAD {
+                let out_slope = output_norm.inverse_slope();
+                for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(columns) {
+                    *gp = gn * (out_slope * c.forward_slope());
+                }
+            }
+            (output_norm.inverse(y), grad)
         }
-        (output_norm.inverse(y), grad)
     }
 
     /// [`single_layer_small`] where an input normalises to a non-finite value: the pass over
@@ -1252,44 +1270,190 @@ mod avx2 {
         unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) }
     }
 
-    /// [`packed_pass`] over `M` registers of neurons ([`single_layer_small`]).
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn pass_small<const GRAD: bool, const N: usize, const M: usize>(
+    /// PROTOTYPE, not used by default: `tanh(n)` as `a P(a^2) / Q(a^2)`, `a = min(|n|, 10)`,
+    /// sign restored, `P` and `Q` of degree 4 in `a^2` (fitted to minimax on [0, 10] by
+    /// Lawson's iteration in 40-digit arithmetic, `Q(0) = 1`), evaluated by Estrin's scheme
+    /// with FMA. Max abs error against f64 `tanh` 4.9e-8 (the fit's; test
+    /// `rational_tanh_error_bound`), where `tansig`'s is below 4e-16: float class, not double.
+    /// One division as in `tansig`, but no exp reduction: 20 operations instead of 47, a chain
+    /// of about 35 cycles instead of 57. (Degree 6 on [0, 18], 3.7e-10, and degree 10 on
+    /// [0, 18.5], 6.7e-16, measured no faster than `tansig` with 10 neurons: their
+    /// temporaries spill; docs/model.md.)
+    pub(super) const TANH_P: [f64; 5] = [
+        0.999_999_759_989_145_3,
+        0.133_045_058_381_132_84,
+        0.003_406_000_582_292_399,
+        1.918_990_278_080_707_6e-5,
+        1.150_102_507_756_882_5e-8,
+    ];
+    /// The denominator of [`TANH_P`]'s rational.
+    pub(super) const TANH_Q: [f64; 5] = [
+        1.0,
+        0.466_377_508_521_075_73,
+        0.025_532_790_144_859_89,
+        0.000_314_144_712_646_352_8,
+        6.993_477_157_082_262e-7,
+    ];
+    /// Where [`TANH_P`]'s rational is clamped (`1 - tanh(10) = 4.1e-9`).
+    pub(super) const TANH_CLAMP: f64 = 10.0;
+
+    /// `c[0] + ... + c[4] t^4` by Estrin's scheme with FMA.
+    #[inline(always)]
+    unsafe fn estrin5<const M: usize>(t: W<M>, c: &[f64; 5]) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (every caller has the features).
+        unsafe {
+            let t2 = mul(t, t);
+            let t4 = mul(t2, t2);
+            let e0 = fma(splat(c[1]), t, splat(c[0]));
+            let e1 = fma(splat(c[3]), t, splat(c[2]));
+            let f0 = fma(e1, t2, e0);
+            fma(splat(c[4]), t4, f0)
+        }
+    }
+
+    /// `a b + c` lane by lane (FMA).
+    #[inline(always)]
+    unsafe fn fma<const M: usize>(a: W<M>, b: W<M>, c: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (every caller has the features).
+        unsafe {
+            let mut out = a;
+            for ((o, &y), &z) in out.0.iter_mut().zip(&b.0).zip(&c.0) {
+                *o = _mm256_fmadd_pd(*o, y, z);
+            }
+            out
+        }
+    }
+
+    /// PROTOTYPE (see [`TANH_P`]): the rational `tanh` on `4 M` lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[inline(always)]
+    unsafe fn tanh_rational<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (the contract of this function).
+        unsafe {
+            let sign = _mm256_set1_pd(-0.0);
+            let clamp = _mm256_set1_pd(TANH_CLAMP);
+            let a = map(select_bits(sign, n, zero()), |x| _mm256_min_pd(clamp, x));
+            let t = mul(a, a);
+            let p = estrin5(t, &TANH_P);
+            let q = estrin5(t, &TANH_Q);
+            let r = zip(mul(a, p), q, |x, y| _mm256_div_pd(x, y));
+            // near the clamp the rational can round to one ulp above 1
+            let one = _mm256_set1_pd(1.0);
+            select_bits(sign, map(r, |x| _mm256_min_pd(one, x)), n)
+        }
+    }
+
+    /// [`tanh_rational`] on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn tanh_rational_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        // SAFETY: the CPU has AVX2 and FMA (the contract of this function).
+        store(unsafe { tanh_rational(load(x)) })
+    }
+
+    /// Whether [`gradient_rational`] serves `hidden` neurons and `n` inputs on this CPU.
+    #[inline(always)]
+    pub(super) fn rational_fits(hidden: usize, n: usize) -> bool {
+        small_fits(hidden, n) && n == 2 && std::is_x86_feature_detected!("fma")
+    }
+
+    /// PROTOTYPE: [`gradient_small`] with [`tanh_rational`] for `tansig` (other bits).
+    ///
+    /// # Safety
+    /// Only where [`rational_fits`] holds.
+    #[inline(always)]
+    pub(super) unsafe fn gradient_rational(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 and FMA (`rational_fits`, the contract of this function).
+        unsafe {
+            match hidden.div_ceil(4) {
+                1 => gradient_rational_avx2::<1>(p, i, o, x),
+                2 => gradient_rational_avx2::<2>(p, i, o, x),
+                3 => gradient_rational_avx2::<3>(p, i, o, x),
+                4 => gradient_rational_avx2::<4>(p, i, o, x),
+                5 => gradient_rational_avx2::<5>(p, i, o, x),
+                6 => gradient_rational_avx2::<6>(p, i, o, x),
+                7 => gradient_rational_avx2::<7>(p, i, o, x),
+                _ => gradient_rational_avx2::<8>(p, i, o, x),
+            }
+        }
+    }
+
+    /// PROTOTYPE: [`single_layer_small`] (2 inputs, gradient) with [`tanh_rational`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn gradient_rational_avx2<const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        // SAFETY: the CPU has AVX2 and FMA (this function has the features).
+        let (y, d) = unsafe { small_body::<true, 2, M, true>(packed, input_norm, output_norm, x) };
+        let values = std::array::from_fn(|i| if i < 2 { d[i] } else { 0.0 });
+        (y, InputGradient { len: 2, values })
+    }
+
+    /// [`packed_pass`] over `M` registers of neurons ([`single_layer_small`]); with
+    /// `RATIONAL` (the prototype), [`tanh_rational`] for `tansig`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, and FMA if `RATIONAL`.
+    #[inline(always)]
+    unsafe fn pass_small<const GRAD: bool, const N: usize, const M: usize, const RATIONAL: bool>(
         packed: &[f64],
         u: &[__m256d; N],
     ) -> (f64, [f64; N]) {
-        const { assert!(M >= 1 && M <= 8) };
-        // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
-        assert!(N < MAX_INPUTS, "fewer than MAX_INPUTS inputs");
-        let stride = (N + 2) * LANES;
-        assert_eq!(packed.len(), M.div_ceil(2) * stride + 1, "packed layout");
-        // row `row` (input i, then the bias, then the output weight) of register `r`
-        let reg = |row: usize| -> W<M> {
-            W(std::array::from_fn(|r| {
-                let s: &[f64; 4] = packed[(r / 2) * stride + row * LANES + (r % 2) * 4..][..4]
-                    .try_into()
-                    .expect("4 lanes");
-                // SAFETY: `s` holds 4 f64 (an unaligned load reads exactly those 32 bytes).
-                unsafe { _mm256_loadu_pd(s.as_ptr()) }
-            }))
-        };
-        let mut z = reg(N);
-        for (i, &ui) in u.iter().enumerate() {
-            z = add(z, mul(reg(i), W([ui; M])));
-        }
-        // SAFETY: the CPU has AVX2 (this function has the feature).
-        let a = unsafe { tansig(z) };
-        let w_out = reg(N + 1);
-        let y = packed[packed.len() - 1] + reduce_v(fold(mul(w_out, a)));
-        let mut grad = [0.0; N];
-        if GRAD {
-            let d = mul(w_out, sub(splat(1.0), mul(a, a)));
-            for (i, g) in grad.iter_mut().enumerate() {
-                *g = reduce_v(fold(mul(reg(i), d)));
+        // SAFETY: the CPU has AVX2, and FMA if RATIONAL (the contract of this function).
+        unsafe {
+            const { assert!(M >= 1 && M <= 8) };
+            // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
+            assert!(N < MAX_INPUTS, "fewer than MAX_INPUTS inputs");
+            let stride = (N + 2) * LANES;
+            assert_eq!(packed.len(), M.div_ceil(2) * stride + 1, "packed layout");
+            // row `row` (input i, then the bias, then the output weight) of register `r`
+            let reg = |row: usize| -> W<M> {
+                W(std::array::from_fn(|r| {
+                    let s: &[f64; 4] = packed[(r / 2) * stride + row * LANES + (r % 2) * 4..][..4]
+                        .try_into()
+                        .expect("4 lanes");
+                    // (`s` holds 4 f64: an unaligned load reads exactly those 32 bytes)
+                    _mm256_loadu_pd(s.as_ptr())
+                }))
+            };
+            let mut z = reg(N);
+            for (i, &ui) in u.iter().enumerate() {
+                z = add(z, mul(reg(i), W([ui; M])));
             }
+            let a = if RATIONAL {
+                tanh_rational(z)
+            } else {
+                tansig(z)
+            };
+            let w_out = reg(N + 1);
+            let y = packed[packed.len() - 1] + reduce_v(fold(mul(w_out, a)));
+            let mut grad = [0.0; N];
+            if GRAD {
+                let d = mul(w_out, sub(splat(1.0), mul(a, a)));
+                for (i, g) in grad.iter_mut().enumerate() {
+                    *g = reduce_v(fold(mul(reg(i), d)));
+                }
+            }
+            (y, grad)
         }
-        (y, grad)
     }
 }
 
@@ -1332,6 +1496,21 @@ mod avx2 {
     #[inline(always)]
     pub(super) fn small_fits(_hidden: usize, _n: usize) -> bool {
         false
+    }
+
+    #[inline(always)]
+    pub(super) fn rational_fits(_hidden: usize, _n: usize) -> bool {
+        false
+    }
+
+    pub(super) unsafe fn gradient_rational(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> (f64, super::InputGradient) {
+        unreachable!("rational_fits is false without AVX2")
     }
 
     pub(super) unsafe fn value_small(
@@ -1534,6 +1713,29 @@ pub(super) fn single_layer_gradient<const N: usize>(
     }
     single_layer_simd::<true, N>(packed, input_norm, output_norm, x)
         .unwrap_or_else(|| single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x))
+}
+
+/// PROTOTYPE, not the default: [`single_layer_input_gradient`] with the rational `tanh` of
+/// `avx2::tanh_rational` (other bits) where the AVX2 register kernel serves 2 inputs and the
+/// CPU has FMA, else [`single_layer_input_gradient`] itself.
+#[inline(always)]
+pub(super) fn single_layer_input_gradient_rational(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, InputGradient) {
+    if avx2::rational_fits(hidden, x.len()) {
+        // SAFETY: `rational_fits` holds (checked on the line above).
+        return unsafe { avx2::gradient_rational(packed, hidden, input_norm, output_norm, x) };
+    }
+    single_layer_input_gradient(packed, hidden, input_norm, output_norm, x)
+}
+
+/// Whether [`single_layer_input_gradient_rational`] uses the rational `tanh` here.
+pub(super) fn rational_fits(hidden: usize, n: usize) -> bool {
+    avx2::rational_fits(hidden, n)
 }
 
 /// [`single_layer_gradient`] as [`InputGradient`] for 1 to [`MAX_INPUTS`] inputs:
@@ -1941,6 +2143,52 @@ mod tests {
         }
         assert!(avx2::small_fits(10, 2) != std::is_x86_feature_detected!("avx512f"));
         assert!(!avx2::small_fits(10, 3) && !avx2::small_fits(0, 2) && !avx2::small_fits(33, 2));
+    }
+
+    /// The prototype rational `tanh` (not the default) within its stated bound of f64 `tanh`:
+    /// 4.9e-8 on a dense grid over [-25, 25] and at the clamp, odd, at most 1 in magnitude.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn rational_tanh_error_bound() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("no AVX2 and FMA on this CPU: the prototype does not run");
+            return;
+        }
+        let mut worst: f64 = 0.0;
+        let mut worst_tansig: f64 = 0.0;
+        let xs: Vec<f64> = (0..=2_000_000)
+            .map(|k| -25.0 + 50.0 * k as f64 / 2e6)
+            .chain([
+                0.0,
+                -0.0,
+                4.173_937_5,
+                9.999,
+                10.0,
+                10.001,
+                1e300,
+                -1e300,
+                f64::INFINITY,
+            ])
+            .collect();
+        for chunk in xs.chunks(LANES) {
+            let mut lanes = [0.0; LANES];
+            lanes[..chunk.len()].copy_from_slice(chunk);
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            let got = unsafe { avx2::tanh_rational_lanes(&lanes) };
+            for (&x, g) in lanes.iter().zip(got) {
+                worst = worst.max((g - x.tanh()).abs());
+                worst_tansig = worst_tansig.max((tansig(x) - x.tanh()).abs());
+                assert_eq!(g.is_sign_negative(), x.is_sign_negative(), "odd at {x:e}");
+                assert!(g.abs() <= 1.0, "{x:e}: {g:e}");
+            }
+        }
+        eprintln!("rational tanh max abs error {worst:e} (tansig {worst_tansig:e})");
+        assert!(worst < 4.9e-8, "worst abs error {worst:e}");
+        assert!(
+            worst > 4.8e-8,
+            "{worst:e}: the fit's error is 4.899e-8 near 4.17"
+        );
     }
 
     #[test]

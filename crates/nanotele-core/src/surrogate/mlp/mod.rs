@@ -466,6 +466,35 @@ impl Mlp {
         }
     }
 
+    /// PROTOTYPE, not for use: [`Mlp::eval_with_input_gradient`] with a rational minimax `tanh`
+    /// (max abs error 6.7e-16 against f64 `tanh`, `tansig`'s 3.3e-16 on the same grid; other
+    /// bits than the default) where [`Mlp::has_rational_tanh_prototype`], else
+    /// [`Mlp::eval_with_input_gradient`] itself. For the benchmark that measures what a cheaper
+    /// `tanh` would give.
+    #[doc(hidden)]
+    pub fn eval_with_input_gradient_rational_tanh(&self, x: &[f64]) -> (f64, InputGradient) {
+        if self.layout.hidden.len() != 1 {
+            return self.eval_with_input_gradient(x);
+        }
+        assert_eq!(x.len(), self.layout.n_inputs, "number of network inputs");
+        kernels::single_layer_input_gradient_rational(
+            &self.packed,
+            self.layout.hidden[0],
+            &self.input_norm,
+            &self.output_norm,
+            x,
+        )
+    }
+
+    /// Whether [`Mlp::eval_with_input_gradient_rational_tanh`] uses the rational `tanh` on this
+    /// network and CPU (one hidden layer of 1 to 32 neurons, 2 inputs, AVX2 and FMA without
+    /// AVX-512F).
+    #[doc(hidden)]
+    pub fn has_rational_tanh_prototype(&self) -> bool {
+        self.layout.hidden.len() == 1
+            && kernels::rational_fits(self.layout.hidden[0], self.layout.n_inputs)
+    }
+
     /// [`Mlp::eval`] by the AVX2 kernel over whole blocks of 8 neurons, as
     /// [`Mlp::eval_with_input_gradient_blocks`]; the same bits. For the benchmarks' same-run
     /// baseline, not for use.
