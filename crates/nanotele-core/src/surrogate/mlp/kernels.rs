@@ -652,6 +652,17 @@ mod avx2 {
         store(unsafe { tansig(load(x)) })
     }
 
+    /// [`tansig_k`] with `k` by rounding on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn tansig_round_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        store(unsafe { tansig_k::<2, true>(load(x)) })
+    }
+
     /// `c0 + r c1`.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -679,6 +690,19 @@ mod avx2 {
     /// The CPU must have AVX2 (every caller has the feature enabled).
     #[inline(always)]
     unsafe fn tansig<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        unsafe { tansig_k::<M, false>(n) }
+    }
+
+    /// [`tansig`] with `k` by rounding if `ROUND` (below): the same bits, one step less in the
+    /// chain. Used by the single evaluation ([`single_layer_small`]), whose time is its chain;
+    /// not by the trainer's kernel, which is bound by throughput and measured slower with it
+    /// (`forward_rows_2048_rows`, 39-62 us against 39-56 us, noisy).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[inline(always)]
+    unsafe fn tansig_k<const M: usize, const ROUND: bool>(n: W<M>) -> W<M> {
         // SAFETY: the CPU has AVX2 (the contract of this function), which the helpers and
         // intrinsics below need.
         unsafe {
@@ -697,16 +721,20 @@ mod avx2 {
             // in the dependency chain
             let t = mul(a, splat(-2.0 * std::f64::consts::LOG2_E));
             let s = add(t, splat(MAGIC));
-            // `k = s - MAGIC` is `t` rounded to the nearest integer, ties to even (|t| < 58, so
+            // with ROUND: `k = s - MAGIC` is `t` rounded to the nearest integer, ties to even (|t| < 58, so
             // adding 1.5 * 2^52 rounds at the units and the subtraction is exact): the rounding
             // instruction gives the same k in one step instead of two (s is still needed for
             // 2^k, off the chain). One exception, harmless: t = -0 (a = +0) gives k = -0 for
             // +0, so r = +0 for -0, and r only enters p through `1 + r` and products added to
             // non-zero constants: the same p, the same bits (test
             // `avx2_tansig_equals_portable_bitwise`, which has +-0 and subnormals).
-            let k = map(t, |x| {
-                _mm256_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x)
-            });
+            let k = if ROUND {
+                map(t, |x| {
+                    _mm256_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x)
+                })
+            } else {
+                sub(s, splat(MAGIC))
+            };
             let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
             let r2 = mul(r, r);
             let r4 = mul(r2, r2);
@@ -1441,7 +1469,7 @@ mod avx2 {
             let a = if RATIONAL {
                 tanh_rational(z)
             } else {
-                tansig(z)
+                tansig_k::<M, true>(z)
             };
             let w_out = reg(N + 1);
             let y = packed[packed.len() - 1] + reduce_v(fold(mul(w_out, a)));
@@ -1968,7 +1996,9 @@ mod tests {
             lanes[..chunk.len()].copy_from_slice(chunk);
             // SAFETY: the CPU has AVX2 (checked above).
             let got = unsafe { avx2::tansig_lanes(&lanes) };
-            for (x, g) in lanes.iter().zip(got) {
+            // SAFETY: as above.
+            let got_round = unsafe { avx2::tansig_round_lanes(&lanes) };
+            for (x, g) in lanes.iter().zip(got).chain(lanes.iter().zip(got_round)) {
                 let want = tansig(*x);
                 let same = want.to_bits() == g.to_bits()
                     || (want.is_nan()
@@ -1978,7 +2008,7 @@ mod tests {
                 checked += 1;
             }
         }
-        assert!(checked >= 10_000);
+        assert!(checked >= 20_000);
     }
 
     /// The AVX2 kernel (called directly, so that it is tested on AVX-512F machines too) gives
