@@ -19,16 +19,20 @@
 //! partial sums, and the call around it) plus about 14 ns per further block of 8 neurons
 //! (`docs/model.md`, "Speed of the stability machinery").
 //!
-//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has a kernel in
-//! AVX2 intrinsics (module `avx2`, without FMA: two 4-lane registers per block of 8 neurons,
-//! and two blocks side by side from 9 neurons on), again the portable code's operations in its
-//! order: the same bits. On an AMD EPYC (Zen 3 class, 2 cores shared with other builds), with
-//! 2 inputs, same-run medians against the auto-vectorised AVX2 build: with the input gradient
-//! 52 / 65 / 88 ns for 1 / 10 / 20 neurons against 65 / 100 / 136 ns, without it 32 / 41 / 60
-//! ns against 40 / 68 / 86 ns. What bounds it: one block's dependent chain (about 50 cycles in
-//! `tansig`: the exp reduction, the polynomial's r -> r^8 chain, the division's ~13 cycles;
-//! then the sums and their reduction), which a further pair of blocks mostly overlaps; the
-//! 30 ns aim is not reached on this machine. The trainer's forward pass
+//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has kernels in
+//! AVX2 intrinsics (module `avx2`, without FMA), again the portable code's operations in its
+//! order: the same bits. For 1 or 2 inputs and 1 to 32 neurons, `single_layer_small`: all
+//! neurons at once in `ceil(h / 4)` 4-lane registers, the registers of padding neurons only
+//! left out (exact for finite normalised inputs; others take the block kernel), the sums
+//! reduced in registers, nothing through memory on the way; otherwise `single_layer_avx2`, two
+//! 4-lane registers per block of 8 neurons, two blocks side by side from 9 neurons on. On an
+//! AMD EPYC (Zen 3 class, 2 cores shared with other builds), 2 inputs, same-run medians: with
+//! the input gradient 29 / 43 / 54 ns for 1 / 10 / 20 neurons against 42 / 58 / 81 ns for the
+//! block kernel and 55 / 88 / 122 ns for the auto-vectorised build; without it 22 / 32 / 45
+//! ns. What bounds it now: `tansig`'s chain (about 57 cycles) and the chain around it (about
+//! 55), the latency of these operations in this order; the 30 ns aim is not reached with 10
+//! neurons (`docs/model.md`, which also has the prototype with a rational `tanh`, other bits,
+//! not the default). The trainer's forward pass
 //! ([`super::batch::forward_rows`]) has an AVX2 kernel too (`forward_rows_avx2`: two neurons
 //! of 8 samples each, 16 lanes, at a time), 2.0 ns per sample-neuron against 2.9 ns.
 
