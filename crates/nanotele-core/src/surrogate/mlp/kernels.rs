@@ -1255,22 +1255,22 @@ mod avx2 {
             // takes it by reference, is out of line)
             let columns = &input_norm.columns()[..N];
             let x = &x[..N];
-            let mut u = [0.0; N];
-            for ((ui, &xi), c) in u.iter_mut().zip(x).zip(columns) {
-                *ui = c.forward(xi);
-            }
-            if !u.iter().all(|v| v.is_finite()) {
-                return not_finite::<GRAD, N>(packed, input_norm, output_norm, x);
-            }
-            // the normalisation again, on x broadcast to every lane (the same operations, so the
-            // same u in every lane): the broadcast is then a load, not a step after the scalar
-            // normalisation
+            // the normalisation on x broadcast to every lane (the operations of
+            // `MinMaxScaler::forward`, so the same u in every lane): the broadcast is a load, not
+            // a step after a scalar normalisation; each x read alone (a caller's `[x, v]` is two
+            // 8-byte stores, which one 16-byte load cannot take forwarded: +25 ns measured)
             let mut ub = [_mm256_setzero_pd(); N];
+            let mut finite = _mm256_setzero_pd();
             for ((b, &xi), c) in ub.iter_mut().zip(x).zip(columns) {
                 *b = _mm256_mul_pd(
                     _mm256_sub_pd(_mm256_set1_pd(xi), _mm256_set1_pd(c.centre())),
                     _mm256_set1_pd(c.forward_slope()),
                 );
+                // u - u is 0 for finite u, NaN for an infinity or NaN
+                finite = _mm256_add_pd(finite, _mm256_sub_pd(*b, *b));
+            }
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(finite, _mm256_setzero_pd())) != 0xf {
+                return not_finite::<GRAD, N>(packed, input_norm, output_norm, x);
             }
             let (y, g) = pass_small::<GRAD, N, M, RATIONAL>(packed, &ub);
             let mut grad = [0.0; N];
