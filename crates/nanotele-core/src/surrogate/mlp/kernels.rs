@@ -19,23 +19,27 @@
 //! partial sums, and the call around it) plus about 14 ns per further block of 8 neurons
 //! (`docs/model.md`, "Speed of the stability machinery").
 //!
-//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has a kernel in
-//! AVX2 intrinsics (module `avx2`, without FMA: two 4-lane registers per block of 8 neurons,
-//! and two blocks side by side from 9 neurons on), again the portable code's operations in its
-//! order: the same bits. On an AMD EPYC (Zen 3 class, 2 cores shared with other builds), with
-//! 2 inputs, same-run medians against the auto-vectorised AVX2 build: with the input gradient
-//! 52 / 65 / 88 ns for 1 / 10 / 20 neurons against 65 / 100 / 136 ns, without it 32 / 41 / 60
-//! ns against 40 / 68 / 86 ns. What bounds it: one block's dependent chain (about 50 cycles in
-//! `tansig`: the exp reduction, the polynomial's r -> r^8 chain, the division's ~13 cycles;
-//! then the sums and their reduction), which a further pair of blocks mostly overlaps; the
-//! 30 ns aim is not reached on this machine. The trainer's forward pass
+//! On CPUs with AVX2 and without AVX-512F (most desktops) the same evaluation has kernels in
+//! AVX2 intrinsics (module `avx2`, without FMA), again the portable code's operations in its
+//! order: the same bits. For 1 or 2 inputs and 1 to 32 neurons, `single_layer_small`: all
+//! neurons at once in `ceil(h / 4)` 4-lane registers, the registers of padding neurons only
+//! left out (exact for finite normalised inputs; others take the block kernel), the sums
+//! reduced in registers, nothing through memory on the way; otherwise `single_layer_avx2`, two
+//! 4-lane registers per block of 8 neurons, two blocks side by side from 9 neurons on. On an
+//! AMD EPYC (Zen 3 class, 2 cores shared with other builds), 2 inputs, same-run medians: with
+//! the input gradient 29 / 43 / 54 ns for 1 / 10 / 20 neurons against 42 / 58 / 81 ns for the
+//! block kernel and 55 / 88 / 122 ns for the auto-vectorised build; without it 22 / 32 / 45
+//! ns. What bounds it now: `tansig`'s chain (about 57 cycles) and the chain around it (about
+//! 55), the latency of these operations in this order; the 30 ns aim is not reached with 10
+//! neurons (`docs/model.md`, which also has the prototype with a rational `tanh`, other bits,
+//! not the default). The trainer's forward pass
 //! ([`super::batch::forward_rows`]) has an AVX2 kernel too (`forward_rows_avx2`: two neurons
 //! of 8 samples each, 16 lanes, at a time), 2.0 ns per sample-neuron against 2.9 ns.
 
 use multiversion::multiversion;
 
 use super::layout::{LANES, Layout, pack};
-use super::{MAX_HIDDEN_NEURONS, MAX_INPUTS};
+use super::{InputGradient, MAX_HIDDEN_NEURONS, MAX_INPUTS};
 use crate::surrogate::norm::{MinMaxScaler, Normaliser};
 
 /// MATLAB's `tansig`, `2 / (1 + exp(-2 n)) - 1`, which is `tanh(n)`.
@@ -551,6 +555,7 @@ mod avx512 {
 // workspace's MSRV of 1.85 holds
 #[allow(clippy::incompatible_msrv)]
 mod avx2 {
+    use super::super::InputGradient;
     use super::super::batch::{GROUP, padded};
     use super::{LANES, Layout, MAX_INPUTS, MinMaxScaler, Normaliser, reduce};
     use std::arch::x86_64::*;
@@ -651,6 +656,17 @@ mod avx2 {
         store(unsafe { tansig(load(x)) })
     }
 
+    /// [`tansig_k`] with `k` by rounding on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn tansig_round_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        store(unsafe { tansig_k::<2, true>(load(x)) })
+    }
+
     /// `c0 + r c1`.
     #[inline]
     #[target_feature(enable = "avx2")]
@@ -678,6 +694,19 @@ mod avx2 {
     /// The CPU must have AVX2 (every caller has the feature enabled).
     #[inline(always)]
     unsafe fn tansig<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 (the contract of this function).
+        unsafe { tansig_k::<M, false>(n) }
+    }
+
+    /// [`tansig`] with `k` by rounding if `ROUND` (below): the same bits, one step less in the
+    /// chain. Used by the single evaluation ([`single_layer_small`]), whose time is its chain;
+    /// not by the trainer's kernel, which is bound by throughput and measured slower with it
+    /// (`forward_rows_2048_rows`, 39-62 us against 39-56 us, noisy).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[inline(always)]
+    unsafe fn tansig_k<const M: usize, const ROUND: bool>(n: W<M>) -> W<M> {
         // SAFETY: the CPU has AVX2 (the contract of this function), which the helpers and
         // intrinsics below need.
         unsafe {
@@ -694,8 +723,22 @@ mod avx2 {
             // `y * LOG2_E` as `a * (-2 LOG2_E)`: both are the rounded exact product -2 a LOG2_E
             // (the factor -2 is exact on either side), so the same bits, one multiplication less
             // in the dependency chain
-            let s = add(mul(a, splat(-2.0 * std::f64::consts::LOG2_E)), splat(MAGIC));
-            let k = sub(s, splat(MAGIC));
+            let t = mul(a, splat(-2.0 * std::f64::consts::LOG2_E));
+            let s = add(t, splat(MAGIC));
+            // with ROUND: `k = s - MAGIC` is `t` rounded to the nearest integer, ties to even (|t| < 58, so
+            // adding 1.5 * 2^52 rounds at the units and the subtraction is exact): the rounding
+            // instruction gives the same k in one step instead of two (s is still needed for
+            // 2^k, off the chain). One exception, harmless: t = -0 (a = +0) gives k = -0 for
+            // +0, so r = +0 for -0, and r only enters p through `1 + r` and products added to
+            // non-zero constants: the same p, the same bits (test
+            // `avx2_tansig_equals_portable_bitwise`, which has +-0 and subnormals).
+            let k = if ROUND {
+                map(t, |x| {
+                    _mm256_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(x)
+                })
+            } else {
+                sub(s, splat(MAGIC))
+            };
             let r = sub(sub(y, mul(k, splat(LN2_HI))), mul(k, splat(LN2_LO)));
             let r2 = mul(r, r);
             let r4 = mul(r2, r2);
@@ -902,6 +945,143 @@ mod avx2 {
         }
     }
 
+    /// Whether [`value_small`] and [`gradient_small`] serve a network of `hidden` neurons in
+    /// one hidden layer and `n` inputs on this CPU: 1 to 32 neurons, 1 or 2 inputs, AVX2 and
+    /// not AVX-512F (which has its own kernel).
+    #[inline(always)]
+    pub(super) fn small_fits(hidden: usize, n: usize) -> bool {
+        (1..=32).contains(&hidden)
+            && (n == 1 || n == 2)
+            && std::is_x86_feature_detected!("avx2")
+            && !std::is_x86_feature_detected!("avx512f")
+    }
+
+    /// psi(x) by [`single_layer_small`].
+    ///
+    /// # Safety
+    /// Only where [`small_fits`] (which checks the CPU's features) holds.
+    #[inline(always)]
+    pub(super) unsafe fn value_small(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> f64 {
+        debug_assert!(small_fits(hidden, x.len()));
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
+        unsafe {
+            match (x.len(), hidden.div_ceil(4)) {
+                (1, 1) => value_small_avx2::<1, 1>(p, i, o, x),
+                (1, 2) => value_small_avx2::<1, 2>(p, i, o, x),
+                (1, 3) => value_small_avx2::<1, 3>(p, i, o, x),
+                (1, 4) => value_small_avx2::<1, 4>(p, i, o, x),
+                (1, 5) => value_small_avx2::<1, 5>(p, i, o, x),
+                (1, 6) => value_small_avx2::<1, 6>(p, i, o, x),
+                (1, 7) => value_small_avx2::<1, 7>(p, i, o, x),
+                (1, _) => value_small_avx2::<1, 8>(p, i, o, x),
+                (_, 1) => value_small_avx2::<2, 1>(p, i, o, x),
+                (_, 2) => value_small_avx2::<2, 2>(p, i, o, x),
+                (_, 3) => value_small_avx2::<2, 3>(p, i, o, x),
+                (_, 4) => value_small_avx2::<2, 4>(p, i, o, x),
+                (_, 5) => value_small_avx2::<2, 5>(p, i, o, x),
+                (_, 6) => value_small_avx2::<2, 6>(p, i, o, x),
+                (_, 7) => value_small_avx2::<2, 7>(p, i, o, x),
+                (_, _) => value_small_avx2::<2, 8>(p, i, o, x),
+            }
+        }
+    }
+
+    /// psi(x) and d psi / dx by [`single_layer_small`], the gradient written where it is
+    /// returned (no copy of it).
+    ///
+    /// # Safety
+    /// Only where [`small_fits`] (which checks the CPU's features) holds.
+    #[inline(always)]
+    pub(super) unsafe fn gradient_small(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        debug_assert!(small_fits(hidden, x.len()));
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
+        unsafe {
+            match (x.len(), hidden.div_ceil(4)) {
+                (1, 1) => gradient_small_avx2::<1, 1>(p, i, o, x),
+                (1, 2) => gradient_small_avx2::<1, 2>(p, i, o, x),
+                (1, 3) => gradient_small_avx2::<1, 3>(p, i, o, x),
+                (1, 4) => gradient_small_avx2::<1, 4>(p, i, o, x),
+                (1, 5) => gradient_small_avx2::<1, 5>(p, i, o, x),
+                (1, 6) => gradient_small_avx2::<1, 6>(p, i, o, x),
+                (1, 7) => gradient_small_avx2::<1, 7>(p, i, o, x),
+                (1, _) => gradient_small_avx2::<1, 8>(p, i, o, x),
+                (_, 1) => gradient_small_avx2::<2, 1>(p, i, o, x),
+                (_, 2) => gradient_small_avx2::<2, 2>(p, i, o, x),
+                (_, 3) => gradient_small_avx2::<2, 3>(p, i, o, x),
+                (_, 4) => gradient_small_avx2::<2, 4>(p, i, o, x),
+                (_, 5) => gradient_small_avx2::<2, 5>(p, i, o, x),
+                (_, 6) => gradient_small_avx2::<2, 6>(p, i, o, x),
+                (_, 7) => gradient_small_avx2::<2, 7>(p, i, o, x),
+                (_, _) => gradient_small_avx2::<2, 8>(p, i, o, x),
+            }
+        }
+    }
+
+    /// [`single_layer_small`] without the gradient.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    unsafe fn value_small_avx2<const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> f64 {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { single_layer_small::<false, N, M>(packed, input_norm, output_norm, x).0 }
+    }
+
+    /// [`single_layer_small`] with the gradient, as [`super::InputGradient`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    unsafe fn gradient_small_avx2<const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        let (y, d) =
+            unsafe { single_layer_small::<true, N, M>(packed, input_norm, output_norm, x) };
+        // built in place (a zeroed array with the gradient copied in was stored twice and
+        // reloaded across the two stores, which the CPU cannot forward)
+        let values = std::array::from_fn(|i| if i < N { d[i] } else { 0.0 });
+        (y, InputGradient { len: N, values })
+    }
+
+    /// [`single_layer_avx2`] if the CPU has AVX2 and not AVX-512F, else None.
+    #[inline(always)]
+    pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        if std::is_x86_feature_detected!("avx2") && !std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX2 (checked on the line above).
+            Some(unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) })
+        } else {
+            None
+        }
+    }
+
     /// [`super::single_layer`] with [`packed_pass`], operation for operation.
     ///
     /// # Safety
@@ -1002,6 +1182,311 @@ mod avx2 {
         }
         (b_out[0] + reduce(&store(acc)), grad)
     }
+
+    /// [`reduce`] of the 8 lanes of `v` in registers (no round trip through memory), every
+    /// addition with `reduce`'s operands in `reduce`'s order: `((s0 + s1) + (s2 + s3)) +
+    /// ((s4 + s5) + (s6 + s7))`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce_v(v: V) -> f64 {
+        let (lo, hi) = (v.0[0], v.0[1]);
+        // [s0, s4, s2, s6] + [s1, s5, s3, s7]
+        let p = _mm256_add_pd(_mm256_unpacklo_pd(lo, hi), _mm256_unpackhi_pd(lo, hi));
+        // [s0 + s1, s4 + s5] + [s2 + s3, s6 + s7]
+        let q = _mm_add_pd(_mm256_castpd256_pd128(p), _mm256_extractf128_pd::<1>(p));
+        _mm_cvtsd_f64(_mm_add_sd(q, _mm_unpackhi_pd(q, q)))
+    }
+
+    /// The partial sums of [`super::packed_pass`] from the contributions of `4 M` neurons
+    /// (register `r` holds neurons `4 r .. 4 r + 4`, lanes `4 (r % 2) ..` of block `r / 2`):
+    /// lane `k` is `((0 + c[k]) + c[8 + k]) + ...` in block order, as there; the lanes of the
+    /// registers not given (neurons past `4 M`, all padding) stay 0.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn fold<const M: usize>(c: W<M>) -> V {
+        let mut acc = [_mm256_setzero_pd(); 2];
+        for (r, &x) in c.0.iter().enumerate() {
+            acc[r % 2] = _mm256_add_pd(acc[r % 2], x);
+        }
+        W(acc)
+    }
+
+    /// [`single_layer_avx2`] for `N < MAX_INPUTS` inputs and at most `4 M` neurons (`M` from
+    /// 1 to 8, so one to four blocks): all neurons in `M` registers at once, one `tansig` over
+    /// them, the registers that hold padding neurons only (neurons `4 M` to the end of the
+    /// last block) left out, the sums reduced in registers.
+    ///
+    /// The same bits as [`single_layer_avx2`]: a padding neuron (all its weights +0) adds
+    /// exactly +0 to its partial sums (its pre-activation is `+0 + (+0) u_i = +0` for finite
+    /// `u_i`, `tansig(+0) = +0`, `+0 * +0 = +0`), and a partial sum, which starts at +0, is
+    /// never -0 after its first addition, so `s + (+0) = s` (NaN included): leaving the
+    /// padding registers out changes no bit. Inputs that normalise to a non-finite value (where
+    /// `+0 * u_i` is NaN) take [`packed_pass`] over every lane, as before.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn single_layer_small<const GRAD: bool, const N: usize, const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { small_body::<GRAD, N, M, false>(packed, input_norm, output_norm, x) }
+    }
+
+    /// [`single_layer_small`]'s body, with `tansig` or (`RATIONAL`, the prototype) with
+    /// [`tanh_rational`]; always inlined, so compiled with its caller's features.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, and FMA if `RATIONAL`.
+    #[inline(always)]
+    unsafe fn small_body<const GRAD: bool, const N: usize, const M: usize, const RATIONAL: bool>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2, and FMA if RATIONAL (the contract of this function).
+        unsafe {
+            // as [`super::scaled`], with `u` kept in registers (the pass over every lane, which
+            // takes it by reference, is out of line)
+            let columns = &input_norm.columns()[..N];
+            let x = &x[..N];
+            // the normalisation on x broadcast to every lane (the operations of
+            // `MinMaxScaler::forward`, so the same u in every lane): the broadcast is a load, not
+            // a step after a scalar normalisation; each x read alone (a caller's `[x, v]` is two
+            // 8-byte stores, which one 16-byte load cannot take forwarded: +25 ns measured)
+            let mut ub = [_mm256_setzero_pd(); N];
+            let mut finite = _mm256_setzero_pd();
+            for ((b, &xi), c) in ub.iter_mut().zip(x).zip(columns) {
+                *b = _mm256_mul_pd(
+                    _mm256_sub_pd(_mm256_set1_pd(xi), _mm256_set1_pd(c.centre())),
+                    _mm256_set1_pd(c.forward_slope()),
+                );
+                // u - u is 0 for finite u, NaN for an infinity or NaN
+                finite = _mm256_add_pd(finite, _mm256_sub_pd(*b, *b));
+            }
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(finite, _mm256_setzero_pd())) != 0xf {
+                return not_finite::<GRAD, N>(packed, input_norm, output_norm, x);
+            }
+            let (y, g) = pass_small::<GRAD, N, M, RATIONAL>(packed, &ub);
+            let mut grad = [0.0; N];
+            if GRAD {
+                let out_slope = output_norm.inverse_slope();
+                for ((gp, gn), c) in grad.iter_mut().zip(&g).zip(columns) {
+                    *gp = gn * (out_slope * c.forward_slope());
+                }
+            }
+            (output_norm.inverse(y), grad)
+        }
+    }
+
+    /// [`single_layer_small`] where an input normalises to a non-finite value: the pass over
+    /// every lane ([`single_layer_avx2`]).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cold]
+    #[inline(never)]
+    #[target_feature(enable = "avx2")]
+    unsafe fn not_finite<const GRAD: bool, const N: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2 (this function has the feature).
+        unsafe { single_layer_avx2::<GRAD, N>(packed, input_norm, output_norm, x) }
+    }
+
+    /// PROTOTYPE, not used by default: `tanh(n)` as `a P(a^2) / Q(a^2)`, `a = min(|n|, 10)`,
+    /// sign restored, `P` and `Q` of degree 4 in `a^2` (fitted to minimax on [0, 10] by
+    /// Lawson's iteration in 40-digit arithmetic, `Q(0) = 1`), evaluated by Estrin's scheme
+    /// with FMA. Max abs error against f64 `tanh` 4.9e-8 (the fit's; test
+    /// `rational_tanh_error_bound`), where `tansig`'s is below 4e-16: float class, not double.
+    /// One division as in `tansig`, but no exp reduction: 20 operations instead of 47, a chain
+    /// of about 35 cycles instead of 57. (Degree 6 on [0, 18], 3.7e-10, and degree 10 on
+    /// [0, 18.5], 6.7e-16, measured no faster than `tansig` with 10 neurons: their
+    /// temporaries spill; docs/model.md.)
+    pub(super) const TANH_P: [f64; 5] = [
+        0.999_999_759_989_145_3,
+        0.133_045_058_381_132_84,
+        0.003_406_000_582_292_399,
+        1.918_990_278_080_707_6e-5,
+        1.150_102_507_756_882_5e-8,
+    ];
+    /// The denominator of [`TANH_P`]'s rational.
+    pub(super) const TANH_Q: [f64; 5] = [
+        1.0,
+        0.466_377_508_521_075_73,
+        0.025_532_790_144_859_89,
+        0.000_314_144_712_646_352_8,
+        6.993_477_157_082_262e-7,
+    ];
+    /// Where [`TANH_P`]'s rational is clamped (`1 - tanh(10) = 4.1e-9`).
+    pub(super) const TANH_CLAMP: f64 = 10.0;
+
+    /// `c[0] + ... + c[4] t^4` by Estrin's scheme with FMA.
+    #[inline(always)]
+    unsafe fn estrin5<const M: usize>(t: W<M>, c: &[f64; 5]) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (every caller has the features).
+        unsafe {
+            let t2 = mul(t, t);
+            let t4 = mul(t2, t2);
+            let e0 = fma(splat(c[1]), t, splat(c[0]));
+            let e1 = fma(splat(c[3]), t, splat(c[2]));
+            let f0 = fma(e1, t2, e0);
+            fma(splat(c[4]), t4, f0)
+        }
+    }
+
+    /// `a b + c` lane by lane (FMA).
+    #[inline(always)]
+    unsafe fn fma<const M: usize>(a: W<M>, b: W<M>, c: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (every caller has the features).
+        unsafe {
+            let mut out = a;
+            for ((o, &y), &z) in out.0.iter_mut().zip(&b.0).zip(&c.0) {
+                *o = _mm256_fmadd_pd(*o, y, z);
+            }
+            out
+        }
+    }
+
+    /// PROTOTYPE (see [`TANH_P`]): the rational `tanh` on `4 M` lanes.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[inline(always)]
+    unsafe fn tanh_rational<const M: usize>(n: W<M>) -> W<M> {
+        // SAFETY: the CPU has AVX2 and FMA (the contract of this function).
+        unsafe {
+            let sign = _mm256_set1_pd(-0.0);
+            let clamp = _mm256_set1_pd(TANH_CLAMP);
+            let a = map(select_bits(sign, n, zero()), |x| _mm256_min_pd(clamp, x));
+            let t = mul(a, a);
+            let p = estrin5(t, &TANH_P);
+            let q = estrin5(t, &TANH_Q);
+            let r = zip(mul(a, p), q, |x, y| _mm256_div_pd(x, y));
+            // near the clamp the rational can round to one ulp above 1
+            let one = _mm256_set1_pd(1.0);
+            select_bits(sign, map(r, |x| _mm256_min_pd(one, x)), n)
+        }
+    }
+
+    /// [`tanh_rational`] on an array (for the tests).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn tanh_rational_lanes(x: &[f64; LANES]) -> [f64; LANES] {
+        // SAFETY: the CPU has AVX2 and FMA (the contract of this function).
+        store(unsafe { tanh_rational(load(x)) })
+    }
+
+    /// Whether [`gradient_rational`] serves `hidden` neurons and `n` inputs on this CPU.
+    #[inline(always)]
+    pub(super) fn rational_fits(hidden: usize, n: usize) -> bool {
+        small_fits(hidden, n) && n == 2 && std::is_x86_feature_detected!("fma")
+    }
+
+    /// PROTOTYPE: [`gradient_small`] with [`tanh_rational`] for `tansig` (other bits).
+    ///
+    /// # Safety
+    /// Only where [`rational_fits`] holds.
+    #[inline(always)]
+    pub(super) unsafe fn gradient_rational(
+        packed: &[f64],
+        hidden: usize,
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        let (p, i, o) = (packed, input_norm, output_norm);
+        // SAFETY: the CPU has AVX2 and FMA (`rational_fits`, the contract of this function).
+        unsafe {
+            match hidden.div_ceil(4) {
+                1 => gradient_rational_avx2::<1>(p, i, o, x),
+                2 => gradient_rational_avx2::<2>(p, i, o, x),
+                3 => gradient_rational_avx2::<3>(p, i, o, x),
+                4 => gradient_rational_avx2::<4>(p, i, o, x),
+                5 => gradient_rational_avx2::<5>(p, i, o, x),
+                6 => gradient_rational_avx2::<6>(p, i, o, x),
+                7 => gradient_rational_avx2::<7>(p, i, o, x),
+                _ => gradient_rational_avx2::<8>(p, i, o, x),
+            }
+        }
+    }
+
+    /// PROTOTYPE: [`single_layer_small`] (2 inputs, gradient) with [`tanh_rational`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn gradient_rational_avx2<const M: usize>(
+        packed: &[f64],
+        input_norm: &Normaliser,
+        output_norm: &MinMaxScaler,
+        x: &[f64],
+    ) -> (f64, InputGradient) {
+        // SAFETY: the CPU has AVX2 and FMA (this function has the features).
+        let (y, d) = unsafe { small_body::<true, 2, M, true>(packed, input_norm, output_norm, x) };
+        let values = std::array::from_fn(|i| if i < 2 { d[i] } else { 0.0 });
+        (y, InputGradient { len: 2, values })
+    }
+
+    /// [`packed_pass`] over `M` registers of neurons ([`single_layer_small`]); with
+    /// `RATIONAL` (the prototype), [`tanh_rational`] for `tansig`.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, and FMA if `RATIONAL`.
+    #[inline(always)]
+    unsafe fn pass_small<const GRAD: bool, const N: usize, const M: usize, const RATIONAL: bool>(
+        packed: &[f64],
+        u: &[__m256d; N],
+    ) -> (f64, [f64; N]) {
+        // SAFETY: the CPU has AVX2, and FMA if RATIONAL (the contract of this function).
+        unsafe {
+            const { assert!(M >= 1 && M <= 8) };
+            // (instantiated for N = MAX_INPUTS too, never called with it: a constant test)
+            assert!(N < MAX_INPUTS, "fewer than MAX_INPUTS inputs");
+            let stride = (N + 2) * LANES;
+            assert_eq!(packed.len(), M.div_ceil(2) * stride + 1, "packed layout");
+            // row `row` (input i, then the bias, then the output weight) of register `r`
+            let reg = |row: usize| -> W<M> {
+                W(std::array::from_fn(|r| {
+                    let s: &[f64; 4] = packed[(r / 2) * stride + row * LANES + (r % 2) * 4..][..4]
+                        .try_into()
+                        .expect("4 lanes");
+                    // (`s` holds 4 f64: an unaligned load reads exactly those 32 bytes)
+                    _mm256_loadu_pd(s.as_ptr())
+                }))
+            };
+            let mut z = reg(N);
+            for (i, &ui) in u.iter().enumerate() {
+                z = add(z, mul(reg(i), W([ui; M])));
+            }
+            let a = if RATIONAL {
+                tanh_rational(z)
+            } else {
+                tansig_k::<M, true>(z)
+            };
+            let w_out = reg(N + 1);
+            let y = packed[packed.len() - 1] + reduce_v(fold(mul(w_out, a)));
+            let mut grad = [0.0; N];
+            if GRAD {
+                let d = mul(w_out, sub(splat(1.0), mul(a, a)));
+                for (i, g) in grad.iter_mut().enumerate() {
+                    *g = reduce_v(fold(mul(reg(i), d)));
+                }
+            }
+            (y, grad)
+        }
+    }
 }
 
 /// Without AVX2 intrinsics (another CPU architecture, or Rust before 1.87): never.
@@ -1028,6 +1513,56 @@ mod avx2 {
         _x: &[f64],
     ) -> Option<(f64, [f64; N])> {
         None
+    }
+
+    #[inline(always)]
+    pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
+        _packed: &[f64],
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> Option<(f64, [f64; N])> {
+        None
+    }
+
+    #[inline(always)]
+    pub(super) fn small_fits(_hidden: usize, _n: usize) -> bool {
+        false
+    }
+
+    #[inline(always)]
+    pub(super) fn rational_fits(_hidden: usize, _n: usize) -> bool {
+        false
+    }
+
+    pub(super) unsafe fn gradient_rational(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> (f64, super::InputGradient) {
+        unreachable!("rational_fits is false without AVX2")
+    }
+
+    pub(super) unsafe fn value_small(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> f64 {
+        unreachable!("small_fits is false without AVX2")
+    }
+
+    pub(super) unsafe fn gradient_small(
+        _packed: &[f64],
+        _hidden: usize,
+        _input_norm: &Normaliser,
+        _output_norm: &MinMaxScaler,
+        _x: &[f64],
+    ) -> (f64, super::InputGradient) {
+        unreachable!("small_fits is false without AVX2")
     }
 }
 
@@ -1144,32 +1679,134 @@ fn single_layer_simd<const GRAD: bool, const N: usize>(
         .or_else(|| avx2::single_layer::<GRAD, N>(packed, input_norm, output_norm, x))
 }
 
-/// psi(x) of a single-hidden-layer network without the gradient: [`single_layer_simd`], else
-/// [`single_layer_portable_value`] (same bits everywhere).
+/// The AVX2 kernel over whole blocks of 8 neurons ([`avx2::single_layer_avx2`], the kernel
+/// before [`avx2::single_layer_small`]) if the CPU has AVX2 and not AVX-512F, else
+/// [`single_layer_simd`]; the same bits. For the benchmarks' same-run baseline.
 #[inline]
-pub(super) fn single_layer_value<const N: usize>(
+pub(super) fn single_layer_blocks<const GRAD: bool, const N: usize>(
     packed: &[f64],
     input_norm: &Normaliser,
     output_norm: &MinMaxScaler,
     x: &[f64],
+) -> (f64, [f64; N]) {
+    if let Some(r) = avx2::single_layer_blocks::<GRAD, N>(packed, input_norm, output_norm, x) {
+        return r;
+    }
+    single_layer_simd::<GRAD, N>(packed, input_norm, output_norm, x).unwrap_or_else(|| {
+        if GRAD {
+            single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x)
+        } else {
+            (
+                single_layer_portable_value::<N>(packed, input_norm, output_norm, x),
+                [0.0; N],
+            )
+        }
+    })
+}
+
+/// psi(x) of a single-hidden-layer network of `hidden` neurons without the gradient:
+/// [`avx2::value_small`] where it fits, else [`single_layer_simd`], else
+/// [`single_layer_portable_value`] (same bits everywhere).
+#[inline]
+pub(super) fn single_layer_value<const N: usize>(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
 ) -> f64 {
+    if avx2::small_fits(hidden, x.len()) {
+        // SAFETY: `small_fits` holds (checked on the line above).
+        return unsafe { avx2::value_small(packed, hidden, input_norm, output_norm, x) };
+    }
     match single_layer_simd::<false, N>(packed, input_norm, output_norm, x) {
         Some(r) => r.0,
         None => single_layer_portable_value::<N>(packed, input_norm, output_norm, x),
     }
 }
 
-/// psi(x) and d psi / dx of a single-hidden-layer network: [`single_layer_simd`], else
+/// psi(x) and d psi / dx of a single-hidden-layer network of `hidden` neurons:
+/// [`avx2::gradient_small`] where it fits, else [`single_layer_simd`], else
 /// [`single_layer_portable_gradient`] (same bits everywhere).
 #[inline]
 pub(super) fn single_layer_gradient<const N: usize>(
     packed: &[f64],
+    hidden: usize,
     input_norm: &Normaliser,
     output_norm: &MinMaxScaler,
     x: &[f64],
 ) -> (f64, [f64; N]) {
+    if N < MAX_INPUTS && avx2::small_fits(hidden, x.len()) {
+        // SAFETY: `small_fits` holds (checked on the line above).
+        let (y, g) = unsafe { avx2::gradient_small(packed, hidden, input_norm, output_norm, x) };
+        let mut d = [0.0; N];
+        d.copy_from_slice(&g[..N]);
+        return (y, d);
+    }
     single_layer_simd::<true, N>(packed, input_norm, output_norm, x)
         .unwrap_or_else(|| single_layer_portable_gradient::<N>(packed, input_norm, output_norm, x))
+}
+
+/// PROTOTYPE, not the default: [`single_layer_input_gradient`] with the rational `tanh` of
+/// `avx2::tanh_rational` (other bits) where the AVX2 register kernel serves 2 inputs and the
+/// CPU has FMA, else [`single_layer_input_gradient`] itself.
+#[inline(always)]
+pub(super) fn single_layer_input_gradient_rational(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, InputGradient) {
+    if avx2::rational_fits(hidden, x.len()) {
+        // SAFETY: `rational_fits` holds (checked on the line above).
+        return unsafe { avx2::gradient_rational(packed, hidden, input_norm, output_norm, x) };
+    }
+    single_layer_input_gradient(packed, hidden, input_norm, output_norm, x)
+}
+
+/// Whether [`single_layer_input_gradient_rational`] uses the rational `tanh` here.
+pub(super) fn rational_fits(hidden: usize, n: usize) -> bool {
+    avx2::rational_fits(hidden, n)
+}
+
+/// [`single_layer_gradient`] as [`InputGradient`] for 1 to [`MAX_INPUTS`] inputs:
+/// [`avx2::gradient_small`] (which writes the gradient where it is returned) where it fits.
+#[inline(always)]
+pub(super) fn single_layer_input_gradient(
+    packed: &[f64],
+    hidden: usize,
+    input_norm: &Normaliser,
+    output_norm: &MinMaxScaler,
+    x: &[f64],
+) -> (f64, InputGradient) {
+    if avx2::small_fits(hidden, x.len()) {
+        // SAFETY: `small_fits` holds (checked on the line above).
+        return unsafe { avx2::gradient_small(packed, hidden, input_norm, output_norm, x) };
+    }
+    let (p, i, o) = (packed, input_norm, output_norm);
+    let mut g = InputGradient {
+        len: x.len(),
+        values: [0.0; MAX_INPUTS],
+    };
+    let y = match x.len() {
+        1 => {
+            let (y, d) = single_layer_gradient::<1>(p, hidden, i, o, x);
+            g.values[..1].copy_from_slice(&d);
+            y
+        }
+        2 => {
+            let (y, d) = single_layer_gradient::<2>(p, hidden, i, o, x);
+            g.values[..2].copy_from_slice(&d);
+            y
+        }
+        _ => {
+            let (y, d) = single_layer_gradient::<MAX_INPUTS>(p, hidden, i, o, x);
+            g.values = d;
+            y
+        }
+    };
+    (y, g)
 }
 
 /// [`single_layer`] without the gradient, built for AVX-512F or AVX2 when the CPU has it: the
@@ -1290,8 +1927,8 @@ mod tests {
             let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
             for _ in 0..200 {
                 let x: Vec<f64> = (0..n).map(|_| rng.random_range(-1e-7..1e-7)).collect();
-                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
-                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, h, &input_norm, &output_norm, &x);
                 let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
                 assert_eq!(value.to_bits(), py.to_bits(), "{n} inputs, {h} neurons");
                 assert_eq!(y.to_bits(), py.to_bits(), "{n} inputs, {h} neurons");
@@ -1363,7 +2000,9 @@ mod tests {
             lanes[..chunk.len()].copy_from_slice(chunk);
             // SAFETY: the CPU has AVX2 (checked above).
             let got = unsafe { avx2::tansig_lanes(&lanes) };
-            for (x, g) in lanes.iter().zip(got) {
+            // SAFETY: as above.
+            let got_round = unsafe { avx2::tansig_round_lanes(&lanes) };
+            for (x, g) in lanes.iter().zip(got).chain(lanes.iter().zip(got_round)) {
                 let want = tansig(*x);
                 let same = want.to_bits() == g.to_bits()
                     || (want.is_nan()
@@ -1373,7 +2012,7 @@ mod tests {
                 checked += 1;
             }
         }
-        assert!(checked >= 10_000);
+        assert!(checked >= 20_000);
     }
 
     /// The AVX2 kernel (called directly, so that it is tested on AVX-512F machines too) gives
@@ -1420,8 +2059,8 @@ mod tests {
                     avx2::single_layer_avx2::<false, N>(&packed, &input_norm, &output_norm, &x)
                 };
                 let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
-                let value = single_layer_value::<N>(&packed, &input_norm, &output_norm, &x);
-                let (y, g) = single_layer_gradient::<N>(&packed, &input_norm, &output_norm, &x);
+                let value = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                let (y, g) = single_layer_gradient::<N>(&packed, h, &input_norm, &output_norm, &x);
                 assert!(py.is_finite(), "{n} inputs, {h} neurons");
                 for v in [ay, av, value, y] {
                     assert_eq!(v.to_bits(), py.to_bits(), "{n} inputs, {h} neurons, {x:?}");
@@ -1438,6 +2077,152 @@ mod tests {
             check::<2>(&mut rng, 2, h);
             check::<MAX_INPUTS>(&mut rng, 5, h);
         }
+    }
+
+    /// The AVX2 kernel over 4-neuron registers (`avx2::single_layer_small`, called directly
+    /// for every register count it is built for, and through the dispatch) gives the portable
+    /// pass's bits (NaN for NaN): 1 and 2 inputs, 1 to 32 neurons (10 and 20 among them),
+    /// inputs inside and far outside the normalised range, and inputs whose normalised value
+    /// is not finite (infinities, NaN, 1e308 past the range), where the padding neurons are NaN
+    /// and the kernel must take the pass over every lane. Parameters include exact zeros, so
+    /// that real neurons look like padding ones.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn avx2_small_equals_portable_bitwise() {
+        use rand::{Rng, SeedableRng};
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: the portable kernel is the only one");
+            return;
+        }
+        // NaN for NaN: Rust leaves the sign and payload of a NaN result unspecified (LLVM
+        // may commute an addition's operands), so the portable build promises no NaN bits
+        fn same(a: f64, b: f64) -> bool {
+            a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+        }
+        fn check<const N: usize, const M: usize>(rng: &mut rand_chacha::ChaCha8Rng, h: usize) {
+            let layout = Layout::new(N, &[h]).expect("valid");
+            let params: Vec<f64> = (0..layout.n_params())
+                .map(|k| {
+                    if k % 7 == 3 {
+                        0.0
+                    } else {
+                        rng.random_range(-3.0..3.0)
+                    }
+                })
+                .collect();
+            let packed = pack(&layout, &params);
+            let input_norm = Normaliser::new(vec![
+                MinMaxScaler::from_range(-2e-9, 8e-9)
+                    .expect("valid");
+                N
+            ]);
+            let output_norm = MinMaxScaler::from_range(-1e-7, 3e-7).expect("valid");
+            let special = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NAN,
+                1e308,
+                -1e308,
+                3e-9,
+            ];
+            let mut checked = 0;
+            for t in 0..240 {
+                let x: Vec<f64> = (0..N)
+                    .map(|_| match t % 3 {
+                        0 => rng.random_range(-2e-9..8e-9),
+                        1 => rng.random_range(-1e-7..1e-7),
+                        _ => special[rng.random_range(0..special.len())],
+                    })
+                    .collect();
+                // SAFETY: the CPU has AVX2 (checked by the caller).
+                let (sy, sg) = unsafe {
+                    avx2::single_layer_small::<true, N, M>(&packed, &input_norm, &output_norm, &x)
+                };
+                // SAFETY: as above.
+                let (sv, _) = unsafe {
+                    avx2::single_layer_small::<false, N, M>(&packed, &input_norm, &output_norm, &x)
+                };
+                let (py, pg) = single_layer::<true, N>(&packed, &input_norm, &output_norm, &x);
+                let (dy, dg) =
+                    single_layer_input_gradient(&packed, h, &input_norm, &output_norm, &x);
+                let dv = single_layer_value::<N>(&packed, h, &input_norm, &output_norm, &x);
+                for v in [sy, sv, dy, dv] {
+                    assert!(
+                        same(v, py),
+                        "{N} inputs, {h} neurons, {x:?}: {v:e} vs {py:e}"
+                    );
+                }
+                assert_eq!(dg.len(), N);
+                for i in 0..N {
+                    assert!(same(sg[i], pg[i]), "{N} inputs, {h} neurons, {x:?}");
+                    assert!(same(dg[i], pg[i]), "{N} inputs, {h} neurons, {x:?}");
+                }
+                checked += usize::from(py.is_finite());
+            }
+            assert!(checked >= 160, "{checked} finite results");
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1404);
+        for h in 1..=32_usize {
+            match h.div_ceil(4) {
+                1 => (check::<1, 1>(&mut rng, h), check::<2, 1>(&mut rng, h)),
+                2 => (check::<1, 2>(&mut rng, h), check::<2, 2>(&mut rng, h)),
+                3 => (check::<1, 3>(&mut rng, h), check::<2, 3>(&mut rng, h)),
+                4 => (check::<1, 4>(&mut rng, h), check::<2, 4>(&mut rng, h)),
+                5 => (check::<1, 5>(&mut rng, h), check::<2, 5>(&mut rng, h)),
+                6 => (check::<1, 6>(&mut rng, h), check::<2, 6>(&mut rng, h)),
+                7 => (check::<1, 7>(&mut rng, h), check::<2, 7>(&mut rng, h)),
+                _ => (check::<1, 8>(&mut rng, h), check::<2, 8>(&mut rng, h)),
+            };
+        }
+        assert!(avx2::small_fits(10, 2) != std::is_x86_feature_detected!("avx512f"));
+        assert!(!avx2::small_fits(10, 3) && !avx2::small_fits(0, 2) && !avx2::small_fits(33, 2));
+    }
+
+    /// The prototype rational `tanh` (not the default) within its stated bound of f64 `tanh`:
+    /// 4.9e-8 on a dense grid over [-25, 25] and at the clamp, odd, at most 1 in magnitude.
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    #[rustversion::since(1.87)]
+    fn rational_tanh_error_bound() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("no AVX2 and FMA on this CPU: the prototype does not run");
+            return;
+        }
+        let mut worst: f64 = 0.0;
+        let mut worst_tansig: f64 = 0.0;
+        let xs: Vec<f64> = (0..=2_000_000)
+            .map(|k| -25.0 + 50.0 * k as f64 / 2e6)
+            .chain([
+                0.0,
+                -0.0,
+                4.173_937_5,
+                9.999,
+                10.0,
+                10.001,
+                1e300,
+                -1e300,
+                f64::INFINITY,
+            ])
+            .collect();
+        for chunk in xs.chunks(LANES) {
+            let mut lanes = [0.0; LANES];
+            lanes[..chunk.len()].copy_from_slice(chunk);
+            // SAFETY: the CPU has AVX2 and FMA (checked above).
+            let got = unsafe { avx2::tanh_rational_lanes(&lanes) };
+            for (&x, g) in lanes.iter().zip(got) {
+                worst = worst.max((g - x.tanh()).abs());
+                worst_tansig = worst_tansig.max((tansig(x) - x.tanh()).abs());
+                assert_eq!(g.is_sign_negative(), x.is_sign_negative(), "odd at {x:e}");
+                assert!(g.abs() <= 1.0, "{x:e}: {g:e}");
+            }
+        }
+        eprintln!("rational tanh max abs error {worst:e} (tansig {worst_tansig:e})");
+        assert!(worst < 4.9e-8, "worst abs error {worst:e}");
+        assert!(
+            worst > 4.8e-8,
+            "{worst:e}: the fit's error is 4.899e-8 near 4.17"
+        );
     }
 
     #[test]
