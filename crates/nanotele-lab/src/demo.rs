@@ -14,7 +14,7 @@
 //! input is the observed velocity it was trained on).
 
 use crate::experiment::collect::{self, CollectError};
-use crate::experiment::dataset::{Dataset, DatasetError};
+use crate::experiment::dataset::{Dataset, DatasetError, Material};
 use crate::experiment::force_curve::force_curve;
 use crate::experiment::learn::{self, Evaluation, Inputs, LearnError, TrainRequest};
 use crate::experiment::velocity_study;
@@ -691,28 +691,84 @@ struct MaterialPsi {
     model: ModelFile,
 }
 
+/// The stability maps of the built-in studies `names` (each a sweep, its verdict maps and its
+/// report section). Independent of the trained networks, so the demo runs them beside the
+/// training.
+fn study_sections(
+    names: &[&str],
+    dirs: &Dirs,
+    stop: &AtomicBool,
+) -> Result<Vec<(String, ProseSection)>, DemoError> {
+    let mut studies = Vec::new();
+    for name in names {
+        let (spec, info) = crate::sweep::studies::load(name)
+            .map_err(|e| DemoError::Sweep(crate::sweep::SweepError::Spec(e)))?;
+        let prepared = crate::sweep::prepare(spec)?;
+        let dir = dirs.out.join("studies").join(name);
+        let r = crate::sweep::run(&prepared, &dir, None, stop, &|_, _| {})?;
+        let maps = crate::sweep::plot::plot_sweep(
+            &dir,
+            info.plot_x.as_deref(),
+            info.plot_y.as_deref(),
+            &info.description,
+        )?;
+        let mut figures = Vec::new();
+        for m in maps
+            .iter()
+            .filter(|m| m.png.to_string_lossy().contains("_verdict"))
+        {
+            let f = FigureRef::load(
+                &format!("{name}: {}", m.title),
+                "Green stable, red unstable, grey undetermined (the criterion above the cases table); black: where Miller's margin delta + b* - alpha changes sign; blue line (wall): b = K T / 2 - B.",
+                &m.png,
+                &m.svg,
+            )?;
+            figures.push(f.under(&format!("studies/{name}/maps")));
+        }
+        let command = format!("nanotele sweep --study {name} --out DIR --plot");
+        studies.push((
+            name.to_string(),
+            ProseSection {
+                paragraphs: vec![format!(
+                    "{}. {} points: {} stable, {} unstable, {} undetermined ({:.1} s).",
+                    info.description,
+                    r.counts.points,
+                    r.counts.stable,
+                    r.counts.unstable,
+                    r.counts.undetermined,
+                    r.wall_time_s
+                )],
+                definition: None,
+                figures,
+                reruns: vec![Rerun {
+                    what: format!("the {name} study alone"),
+                    command,
+                    note: String::new(),
+                }],
+            },
+        ));
+    }
+    Ok(studies)
+}
+
+/// The demo's trainings: both networks per material of the dataset.
+fn train_jobs(ds: &Dataset) -> Vec<(&Material, Inputs)> {
+    ds.metadata
+        .materials
+        .iter()
+        .flat_map(|mat| [Inputs::Position, Inputs::PositionVelocity].map(|inputs| (mat, inputs)))
+        .collect()
+}
+
 /// Stage 2: both networks per material, saved and evaluated on the test runs. The four
 /// trainings run in parallel (as do their restarts and the chunks of every epoch); each is
 /// deterministic for its seed whatever the threads, so this changes only the wall time.
 fn train_stage(
     ds: &Dataset,
+    jobs: &[(&Material, Inputs)],
     dirs: &Dirs,
     opts: DemoOptions,
-    progress: &mut impl FnMut(&str),
 ) -> Result<(Vec<NetworkResult>, Vec<MaterialPsi>), DemoError> {
-    let jobs: Vec<_> = ds
-        .metadata
-        .materials
-        .iter()
-        .flat_map(|mat| [Inputs::Position, Inputs::PositionVelocity].map(|inputs| (mat, inputs)))
-        .collect();
-    for (mat, inputs) in &jobs {
-        progress(&format!(
-            "training the {} network on {}",
-            inputs.name(),
-            mat.name
-        ));
-    }
     let trained: Vec<_> = jobs
         .par_iter()
         .map(|&(mat, inputs)| -> Result<_, DemoError> {
@@ -747,7 +803,7 @@ fn train_stage(
         .collect();
     let mut networks = Vec::new();
     let mut psi = Vec::new();
-    for ((mat, inputs), result) in jobs.into_iter().zip(trained) {
+    for (&(mat, inputs), result) in jobs.iter().zip(trained) {
         let (trained, path, evaluation) = result?;
         let best = trained.outcome.best();
         networks.push(NetworkResult {
@@ -874,8 +930,36 @@ pub fn run_demo_until(
     let ds = Dataset::load(&dirs.data)?;
 
     // 2. both networks per material
+    // and, beside them, the stability and delay studies, which need no network (each run is
+    // deterministic, so running them together changes nothing but the wall time)
     before("train")?;
-    let (networks, psi) = train_stage(&ds, &dirs, opts, &mut progress)?;
+    let jobs = train_jobs(&ds);
+    for (mat, inputs) in &jobs {
+        progress(&format!(
+            "training the {} network on {}",
+            inputs.name(),
+            mat.name
+        ));
+    }
+    let names: &[&str] = if opts.studies {
+        &["zwidth", "afm"]
+    } else {
+        &["zwidth"]
+    };
+    for name in names {
+        progress(&format!("the {name} stability study"));
+    }
+    progress("the delay studies");
+    let (trained, (studies, delay)) = rayon::join(
+        || train_stage(&ds, &jobs, &dirs, opts),
+        || {
+            rayon::join(
+                || study_sections(names, &dirs, stop),
+                || crate::report::delay::section(&dirs.out, opts.studies, stop),
+            )
+        },
+    );
+    let (networks, psi) = trained?;
 
     // 3. the environment and the velocity estimate: Fig. 3 and Fig. 10
     before("environment figures")?;
@@ -1113,68 +1197,13 @@ pub fn run_demo_until(
         });
     }
 
-    // 6. the stability maps of the built-in studies
+    // 6. the stability maps of the built-in studies (run beside the training, above)
     before("stability studies")?;
-    let mut studies = Vec::new();
-    let names: &[&str] = if opts.studies {
-        &["zwidth", "afm"]
-    } else {
-        &["zwidth"]
-    };
-    for name in names {
-        progress(&format!("the {name} stability study"));
-        let (spec, info) = crate::sweep::studies::load(name)
-            .map_err(|e| DemoError::Sweep(crate::sweep::SweepError::Spec(e)))?;
-        let prepared = crate::sweep::prepare(spec)?;
-        let dir = dirs.out.join("studies").join(name);
-        let r = crate::sweep::run(&prepared, &dir, None, stop, &|_, _| {})?;
-        let maps = crate::sweep::plot::plot_sweep(
-            &dir,
-            info.plot_x.as_deref(),
-            info.plot_y.as_deref(),
-            &info.description,
-        )?;
-        let mut figures = Vec::new();
-        for m in maps
-            .iter()
-            .filter(|m| m.png.to_string_lossy().contains("_verdict"))
-        {
-            let f = FigureRef::load(
-                &format!("{name}: {}", m.title),
-                "Green stable, red unstable, grey undetermined (the criterion above the cases table); black: where Miller's margin delta + b* - alpha changes sign; blue line (wall): b = K T / 2 - B.",
-                &m.png,
-                &m.svg,
-            )?;
-            figures.push(f.under(&format!("studies/{name}/maps")));
-        }
-        let command = format!("nanotele sweep --study {name} --out DIR --plot");
-        studies.push((
-            name.to_string(),
-            ProseSection {
-                paragraphs: vec![format!(
-                    "{}. {} points: {} stable, {} unstable, {} undetermined ({:.1} s).",
-                    info.description,
-                    r.counts.points,
-                    r.counts.stable,
-                    r.counts.unstable,
-                    r.counts.undetermined,
-                    r.wall_time_s
-                )],
-                definition: None,
-                figures,
-                reruns: vec![Rerun {
-                    what: format!("the {name} study alone"),
-                    command,
-                    note: String::new(),
-                }],
-            },
-        ));
-    }
+    let studies = studies?;
 
     // 6b. the delay studies (issue 13): the wall always, the AFM task with --studies
     before("delay studies")?;
-    progress("the delay studies");
-    let mut delay = crate::report::delay::section(&dirs.out, opts.studies, stop)?;
+    let mut delay = delay?;
     // the 10 GPa network as a local model under 100 ms, beside tdpa-2port on the physics
     if let Some(p) = psi.first() {
         let mut m = s.clone();
