@@ -109,6 +109,17 @@ impl<const N: usize, const M: usize> Discretisation<N, M> {
         }
     }
 
+    /// The bits of every entry (phi, gamma0, gamma1), for tests of bitwise equality.
+    #[cfg(test)]
+    pub(crate) fn bits(&self) -> Vec<u64> {
+        self.phi
+            .iter()
+            .chain(&self.gamma0)
+            .chain(&self.gamma1)
+            .map(|x| x.to_bits())
+            .collect()
+    }
+
     /// Propagate one step with input `u0` at the start and `u1` at the end (affine between).
     #[inline]
     pub fn step(

@@ -357,14 +357,7 @@ mod tests {
         let a = Matrix2::new(0.0, 1.0, -4.0 - 2.0 * -0.5, -0.1);
         let b = SMatrix::<f64, 2, 2>::new(0.0, 0.0, 1.0, -0.5);
         let fresh = Discretisation::new_dynamic(&a, &b, 0.0123456789);
-        let bits = |d: &Discretisation<2, 2>| {
-            d.phi
-                .iter()
-                .chain(&d.gamma0)
-                .chain(&d.gamma1)
-                .map(|x| x.to_bits())
-                .collect::<Vec<_>>()
-        };
+        let bits = |d: &Discretisation<2, 2>| d.bits();
         assert_eq!(bits(u.get(i, g)), bits(&fresh));
         assert_eq!(bits(&d), bits(&fresh));
         // another step: another store

@@ -1079,14 +1079,7 @@ mod tests {
         let s = Scenario::default();
         let sl = SlaveSide::from_scenario(&s);
         let (a, b) = SlaveSide::<ContactLaw>::matrices(&sl.stage, &sl.cantilever);
-        let bits = |d: &Discretisation<4, 2>| {
-            d.phi
-                .iter()
-                .chain(&d.gamma0)
-                .chain(&d.gamma1)
-                .map(|x| x.to_bits())
-                .collect::<Vec<_>>()
-        };
+        let bits = |d: &Discretisation<4, 2>| d.bits();
         for h in [1e-3, 100e-6, 10e-6, 250e-9, 125e-9, 5e-9] {
             for g in [-700.0, -3.5, -1e-3, 0.0, 0.5, 40.0, 288.0, 4000.0] {
                 let mut ag = a;

@@ -956,6 +956,31 @@ mod avx2 {
             && !std::is_x86_feature_detected!("avx512f")
     }
 
+    /// `$f::<N, R>(p, i, o, x)` for `n` inputs (1 or 2) and `r` registers (1 to 8), the
+    /// monomorphised kernels of [`single_layer_small`] (what `small_fits` admits).
+    macro_rules! small_dispatch {
+        ($f:ident, $n:expr, $r:expr, $p:ident, $i:ident, $o:ident, $x:ident) => {
+            match ($n, $r) {
+                (1, 1) => $f::<1, 1>($p, $i, $o, $x),
+                (1, 2) => $f::<1, 2>($p, $i, $o, $x),
+                (1, 3) => $f::<1, 3>($p, $i, $o, $x),
+                (1, 4) => $f::<1, 4>($p, $i, $o, $x),
+                (1, 5) => $f::<1, 5>($p, $i, $o, $x),
+                (1, 6) => $f::<1, 6>($p, $i, $o, $x),
+                (1, 7) => $f::<1, 7>($p, $i, $o, $x),
+                (1, _) => $f::<1, 8>($p, $i, $o, $x),
+                (_, 1) => $f::<2, 1>($p, $i, $o, $x),
+                (_, 2) => $f::<2, 2>($p, $i, $o, $x),
+                (_, 3) => $f::<2, 3>($p, $i, $o, $x),
+                (_, 4) => $f::<2, 4>($p, $i, $o, $x),
+                (_, 5) => $f::<2, 5>($p, $i, $o, $x),
+                (_, 6) => $f::<2, 6>($p, $i, $o, $x),
+                (_, 7) => $f::<2, 7>($p, $i, $o, $x),
+                (_, _) => $f::<2, 8>($p, $i, $o, $x),
+            }
+        };
+    }
+
     /// psi(x) by [`single_layer_small`].
     ///
     /// # Safety
@@ -971,26 +996,7 @@ mod avx2 {
         debug_assert!(small_fits(hidden, x.len()));
         let (p, i, o) = (packed, input_norm, output_norm);
         // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
-        unsafe {
-            match (x.len(), hidden.div_ceil(4)) {
-                (1, 1) => value_small_avx2::<1, 1>(p, i, o, x),
-                (1, 2) => value_small_avx2::<1, 2>(p, i, o, x),
-                (1, 3) => value_small_avx2::<1, 3>(p, i, o, x),
-                (1, 4) => value_small_avx2::<1, 4>(p, i, o, x),
-                (1, 5) => value_small_avx2::<1, 5>(p, i, o, x),
-                (1, 6) => value_small_avx2::<1, 6>(p, i, o, x),
-                (1, 7) => value_small_avx2::<1, 7>(p, i, o, x),
-                (1, _) => value_small_avx2::<1, 8>(p, i, o, x),
-                (_, 1) => value_small_avx2::<2, 1>(p, i, o, x),
-                (_, 2) => value_small_avx2::<2, 2>(p, i, o, x),
-                (_, 3) => value_small_avx2::<2, 3>(p, i, o, x),
-                (_, 4) => value_small_avx2::<2, 4>(p, i, o, x),
-                (_, 5) => value_small_avx2::<2, 5>(p, i, o, x),
-                (_, 6) => value_small_avx2::<2, 6>(p, i, o, x),
-                (_, 7) => value_small_avx2::<2, 7>(p, i, o, x),
-                (_, _) => value_small_avx2::<2, 8>(p, i, o, x),
-            }
-        }
+        unsafe { small_dispatch!(value_small_avx2, x.len(), hidden.div_ceil(4), p, i, o, x) }
     }
 
     /// psi(x) and d psi / dx by [`single_layer_small`], the gradient written where it is
@@ -1009,26 +1015,7 @@ mod avx2 {
         debug_assert!(small_fits(hidden, x.len()));
         let (p, i, o) = (packed, input_norm, output_norm);
         // SAFETY: the CPU has AVX2 (`small_fits`, the contract of this function).
-        unsafe {
-            match (x.len(), hidden.div_ceil(4)) {
-                (1, 1) => gradient_small_avx2::<1, 1>(p, i, o, x),
-                (1, 2) => gradient_small_avx2::<1, 2>(p, i, o, x),
-                (1, 3) => gradient_small_avx2::<1, 3>(p, i, o, x),
-                (1, 4) => gradient_small_avx2::<1, 4>(p, i, o, x),
-                (1, 5) => gradient_small_avx2::<1, 5>(p, i, o, x),
-                (1, 6) => gradient_small_avx2::<1, 6>(p, i, o, x),
-                (1, 7) => gradient_small_avx2::<1, 7>(p, i, o, x),
-                (1, _) => gradient_small_avx2::<1, 8>(p, i, o, x),
-                (_, 1) => gradient_small_avx2::<2, 1>(p, i, o, x),
-                (_, 2) => gradient_small_avx2::<2, 2>(p, i, o, x),
-                (_, 3) => gradient_small_avx2::<2, 3>(p, i, o, x),
-                (_, 4) => gradient_small_avx2::<2, 4>(p, i, o, x),
-                (_, 5) => gradient_small_avx2::<2, 5>(p, i, o, x),
-                (_, 6) => gradient_small_avx2::<2, 6>(p, i, o, x),
-                (_, 7) => gradient_small_avx2::<2, 7>(p, i, o, x),
-                (_, _) => gradient_small_avx2::<2, 8>(p, i, o, x),
-            }
-        }
+        unsafe { small_dispatch!(gradient_small_avx2, x.len(), hidden.div_ceil(4), p, i, o, x) }
     }
 
     /// [`single_layer_small`] without the gradient.
