@@ -264,16 +264,16 @@ impl<const N: usize> StiffnessTable<N> {
     /// [`StiffnessTable::index`]): the linear part `A_g = A - g b_F c^T`, built on first use.
     #[inline]
     pub fn get(&self, i: usize, g: f64) -> &Discretisation<N, 2> {
-        let (a, b, c, h) = (self.a, self.b, self.c, self.h);
         self.entries.entries[i].get_or_init(|| {
-            let mut ag = a;
+            let (b, c) = (&self.b, &self.c);
+            let mut ag = self.a;
             // Only the coupled columns change (an exact zero would flip the sign of a -0).
             for j in (0..N).filter(|&j| c[j] != 0.0) {
                 for r in 0..N {
                     ag[(r, j)] -= g * c[j] * b[(r, 1)];
                 }
             }
-            Box::new(Discretisation::new(&ag, &b, h))
+            Box::new(Discretisation::new(&ag, b, self.h))
         })
     }
 }
